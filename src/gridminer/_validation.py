@@ -1,0 +1,84 @@
+"""Argument checks shared by the computational modules.
+
+Every public function validates its inputs with these helpers so that bad input fails
+early with a ``ValueError`` that names the offending argument, instead of propagating NaN
+or a sign error into a result.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["as_float_array", "check_choice"]
+
+
+def as_float_array(
+    name: str,
+    value,
+    *,
+    positive: bool = False,
+    nonnegative: bool = False,
+    nonpositive: bool = False,
+    allow_nan: bool = False,
+    lower: float | None = None,
+    upper: float | None = None,
+) -> np.ndarray:
+    """Convert ``value`` to a float array and check it.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the error message.
+    value : array_like
+        Scalar, sequence, ``numpy`` array or ``pandas`` Series/Index.
+    positive, nonnegative, nonpositive : bool
+        Sign constraints (NaN entries are exempt only when ``allow_nan``).
+    allow_nan : bool
+        Whether NaN entries are accepted. Infinities are never accepted.
+    lower, upper : float, optional
+        Inclusive bounds.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``float64`` array (0-d for scalars).
+
+    Raises
+    ------
+    ValueError
+        If the value is not numeric or violates a constraint; the message names ``name``.
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name}: expected a number or an array of numbers, got {value!r}") from exc
+    nan = np.isnan(arr)
+    if not allow_nan and nan.any():
+        raise ValueError(f"{name}: contains NaN ({int(nan.sum())} of {arr.size} values)")
+    if np.isinf(arr).any():
+        raise ValueError(f"{name}: contains infinite values")
+    ok = ~nan
+    checks = (
+        (positive, lambda a: a > 0, "> 0"),
+        (nonnegative, lambda a: a >= 0, ">= 0"),
+        (nonpositive, lambda a: a <= 0, "<= 0"),
+        (lower is not None, lambda a: a >= lower, f">= {lower}"),
+        (upper is not None, lambda a: a <= upper, f"<= {upper}"),
+    )
+    for active, test, text in checks:
+        if active:
+            bad = ok & ~test(arr)
+            if bad.any():
+                first = arr[bad].flat[0]
+                raise ValueError(
+                    f"{name}: must be {text}, got {first!r}"
+                    + (f" ({int(bad.sum())} of {arr.size} values)" if arr.ndim else "")
+                )
+    return arr
+
+
+def check_choice(name: str, value: str, choices) -> str:
+    """Return ``value`` if it is one of ``choices``, else raise ``ValueError`` naming ``name``."""
+    if value not in choices:
+        raise ValueError(f"{name}: expected one of {sorted(choices)}, got {value!r}")
+    return value
