@@ -8,8 +8,9 @@ or a sign error into a result.
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 
-__all__ = ["as_float_array", "check_choice"]
+__all__ = ["as_float_array", "check_choice", "wrap_like"]
 
 
 def as_float_array(
@@ -69,7 +70,7 @@ def as_float_array(
         if active:
             bad = ok & ~test(arr)
             if bad.any():
-                first = arr[bad].flat[0]
+                first = float(arr[bad].flat[0])
                 raise ValueError(
                     f"{name}: must be {text}, got {first!r}"
                     + (f" ({int(bad.sum())} of {arr.size} values)" if arr.ndim else "")
@@ -82,3 +83,14 @@ def check_choice(name: str, value: str, choices) -> str:
     if value not in choices:
         raise ValueError(f"{name}: expected one of {sorted(choices)}, got {value!r}")
     return value
+
+
+def wrap_like(result, *like):
+    """Shape a computed array like the inputs: a Series when any input was one (keeping its
+    index), a Python float for 0-d results, else the array."""
+    for obj in like:
+        if isinstance(obj, pd.Series):
+            return pd.Series(np.broadcast_to(result, obj.shape), index=obj.index)
+    if np.ndim(result) == 0:
+        return float(result)
+    return result

@@ -1,0 +1,292 @@
+"""Participation economics: day-ahead rewards, worth factors and the optimal regulation offer.
+
+Implements Section "Mining Facilities Profit Formulation" of El Helou, Menati & Xie (2023).
+
+Notation and signs (per hour h, per facility)
+---------------------------------------------
+- π_up, π_dn : Reg-Up / Reg-Down market clearing prices for capacity [$/MW].
+- c_up, c_dn : cleared Reg-Up / Reg-Down capacity [MW]; C the facility capacity [MW], with
+  c_up + c_dn ≤ C.
+- ρ : mining rate of return [$/MWh] (:func:`gridminer.mining.mining_rate_of_return_usd_per_mwh`).
+- ε_up ≤ 0 ≤ ε_dn : deployment rates (deployed energy / (capacity × 1 h)); Reg-Up is
+  negative because it *reduces* consumption.
+
+Rewards (Eqs. R_DAM, R_base, R_Reg, net_rewards)::
+
+    R_DAM  = π_up c_up + π_dn c_dn
+    R_base = ρ (C − c_dn)   if ρ ≥ 0      (mine all but the Reg-Down headroom)
+           = ρ c_up         if ρ < 0      (keep c_up running to be able to curtail it)
+    R_Reg  = ρ (ε_up c_up + ε_dn c_dn)
+    R      = R_DAM + R_base + R_Reg = w_up c_up + w_dn c_dn + C max(ρ, 0)
+
+with the worth factors (Eqs. w_up, w_dn)::
+
+    w_up = π_up + ρ (ε_up + 1{ρ < 0})
+    w_dn = π_dn + ρ (ε_dn − 1{ρ ≥ 0})
+
+Decision (Eq. optimal_c): with expected worths, the LP ``max w_up c_up + w_dn c_dn`` s.t.
+``c_up + c_dn ≤ C, c ≥ 0`` is solved by putting all of C on the larger positive worth
+(Reg-Up on ties), or nothing; so never both. R* = C max(E[w_up], E[w_dn], 0) (Eq.
+max_reward) is the profit *relative to not participating*.
+
+Every function is vectorised (numpy broadcasting over hours × scenarios); scalars work and
+return floats. :func:`gridminer.reference.participation_lp` solves the same LP with HiGHS
+for tests and benchmarks.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gridminer._validation import as_float_array, wrap_like as _wrap
+
+__all__ = [
+    "CHOICE_NEITHER",
+    "CHOICE_REGUP",
+    "CHOICE_REGDN",
+    "CHOICE_LABELS",
+    "reward_dam_usd",
+    "reward_base_usd",
+    "reward_regulation_usd",
+    "net_reward_usd",
+    "worth_up",
+    "worth_dn",
+    "optimal_choice",
+    "optimal_capacity",
+    "max_reward",
+    "Offer",
+]
+
+#: Codes returned by :func:`optimal_choice`.
+CHOICE_NEITHER, CHOICE_REGUP, CHOICE_REGDN = 0, 1, 2
+#: Human-readable labels of the choice codes.
+CHOICE_LABELS = {CHOICE_NEITHER: "neither", CHOICE_REGUP: "Reg-Up", CHOICE_REGDN: "Reg-Down"}
+
+
+def _capacities(c_up_mw, c_dn_mw, capacity_mw=None):
+    cu = as_float_array("c_up_mw", c_up_mw, nonnegative=True)
+    cd = as_float_array("c_dn_mw", c_dn_mw, nonnegative=True)
+    if capacity_mw is None:
+        return cu, cd, None
+    cap = as_float_array("capacity_mw", capacity_mw, nonnegative=True)
+    over = cu + cd > cap * (1 + 1e-12) + 1e-12
+    if np.any(over):
+        raise ValueError("c_up_mw + c_dn_mw: must not exceed capacity_mw (the facility cannot hold both)")
+    return cu, cd, cap
+
+
+def _rates(eps_up, eps_dn):
+    eu = as_float_array("eps_up", eps_up, nonpositive=True, lower=-1.0)
+    ed = as_float_array("eps_dn", eps_dn, nonnegative=True, upper=1.0)
+    return eu, ed
+
+
+def reward_dam_usd(pi_up_usd_per_mw, pi_dn_usd_per_mw, c_up_mw, c_dn_mw):
+    """Day-ahead capacity payment R_DAM = π_up c_up + π_dn c_dn [$].
+
+    Parameters
+    ----------
+    pi_up_usd_per_mw, pi_dn_usd_per_mw : array_like
+        Clearing prices for capacity [$/MW] (for one hour).
+    c_up_mw, c_dn_mw : array_like
+        Cleared capacities [MW], ≥ 0.
+    """
+    pu = as_float_array("pi_up_usd_per_mw", pi_up_usd_per_mw)
+    pd_ = as_float_array("pi_dn_usd_per_mw", pi_dn_usd_per_mw)
+    cu, cd, _ = _capacities(c_up_mw, c_dn_mw)
+    return _wrap(pu * cu + pd_ * cd, pi_up_usd_per_mw, c_up_mw)
+
+
+def reward_base_usd(rho_usd_per_mwh, capacity_mw, c_up_mw, c_dn_mw):
+    """Mining reward before any deployment, R_base [$] (one hour).
+
+    ``ρ (C − c_dn)`` when ρ ≥ 0, ``ρ c_up`` when ρ < 0.
+
+    Parameters
+    ----------
+    rho_usd_per_mwh : array_like
+        Mining rate of return ρ [$/MWh].
+    capacity_mw : array_like
+        Facility capacity C [MW], ≥ 0.
+    c_up_mw, c_dn_mw : array_like
+        Cleared capacities [MW], with c_up + c_dn ≤ C.
+    """
+    rho = as_float_array("rho_usd_per_mwh", rho_usd_per_mwh)
+    cu, cd, cap = _capacities(c_up_mw, c_dn_mw, capacity_mw)
+    return _wrap(np.where(rho >= 0, rho * (cap - cd), rho * cu), rho_usd_per_mwh, c_up_mw)
+
+
+def reward_regulation_usd(rho_usd_per_mwh, eps_up, eps_dn, c_up_mw, c_dn_mw):
+    """Change of mining reward due to real-time deployment, R_Reg = ρ (ε_up c_up + ε_dn c_dn) [$].
+
+    Parameters
+    ----------
+    rho_usd_per_mwh : array_like
+        ρ [$/MWh].
+    eps_up : array_like
+        Reg-Up deployment rate, in [−1, 0].
+    eps_dn : array_like
+        Reg-Down deployment rate, in [0, 1].
+    c_up_mw, c_dn_mw : array_like
+        Cleared capacities [MW].
+    """
+    rho = as_float_array("rho_usd_per_mwh", rho_usd_per_mwh)
+    eu, ed = _rates(eps_up, eps_dn)
+    cu, cd, _ = _capacities(c_up_mw, c_dn_mw)
+    return _wrap(rho * (eu * cu + ed * cd), rho_usd_per_mwh, c_up_mw)
+
+
+def net_reward_usd(pi_up_usd_per_mw, pi_dn_usd_per_mw, rho_usd_per_mwh, eps_up, eps_dn, capacity_mw, c_up_mw, c_dn_mw):
+    """Net reward R = R_DAM + R_base + R_Reg for one hour [$] (Eq. net_rewards, left side).
+
+    Equal to ``w_up c_up + w_dn c_dn + C max(ρ, 0)``; see the module docstring.
+    """
+    return (
+        np.asarray(reward_dam_usd(pi_up_usd_per_mw, pi_dn_usd_per_mw, c_up_mw, c_dn_mw))
+        + np.asarray(reward_base_usd(rho_usd_per_mwh, capacity_mw, c_up_mw, c_dn_mw))
+        + np.asarray(reward_regulation_usd(rho_usd_per_mwh, eps_up, eps_dn, c_up_mw, c_dn_mw))
+    )
+
+
+def worth_up(pi_up_usd_per_mw, rho_usd_per_mwh, eps_up):
+    """Worth of one MW of Reg-Up capacity, w_up = π_up + ρ (ε_up + 1{ρ<0}) [$/MW] (Eq. w_up).
+
+    Parameters
+    ----------
+    pi_up_usd_per_mw : array_like
+        Reg-Up price for capacity [$/MW].
+    rho_usd_per_mwh : array_like
+        Mining rate of return ρ [$/MWh].
+    eps_up : array_like
+        Reg-Up deployment rate ε_up in [−1, 0] (paper sign: Reg-Up lowers consumption).
+
+    Returns
+    -------
+    float or array or Series
+        [$/MW]. When ρ ≥ 0 the cost of offering is the mining lost to deployment (ρ ε_up);
+        when ρ < 0 the facility must run c_up at a loss (ρ), softened by deployment.
+    """
+    pu = as_float_array("pi_up_usd_per_mw", pi_up_usd_per_mw, allow_nan=True)
+    rho = as_float_array("rho_usd_per_mwh", rho_usd_per_mwh, allow_nan=True)
+    eu = as_float_array("eps_up", eps_up, nonpositive=True, lower=-1.0, allow_nan=True)
+    return _wrap(pu + rho * (eu + (rho < 0)), pi_up_usd_per_mw, rho_usd_per_mwh, eps_up)
+
+
+def worth_dn(pi_dn_usd_per_mw, rho_usd_per_mwh, eps_dn):
+    """Worth of one MW of Reg-Down capacity, w_dn = π_dn + ρ (ε_dn − 1{ρ≥0}) [$/MW] (Eq. w_dn).
+
+    Parameters
+    ----------
+    pi_dn_usd_per_mw : array_like
+        Reg-Down price for capacity [$/MW].
+    rho_usd_per_mwh : array_like
+        ρ [$/MWh].
+    eps_dn : array_like
+        Reg-Down deployment rate ε_dn in [0, 1].
+
+    Returns
+    -------
+    float or array or Series
+        [$/MW]. When ρ ≥ 0, offering Reg-Down means idling c_dn (cost ρ) except when
+        deployed (ρ ε_dn recovered).
+    """
+    pd_ = as_float_array("pi_dn_usd_per_mw", pi_dn_usd_per_mw, allow_nan=True)
+    rho = as_float_array("rho_usd_per_mwh", rho_usd_per_mwh, allow_nan=True)
+    ed = as_float_array("eps_dn", eps_dn, nonnegative=True, upper=1.0, allow_nan=True)
+    return _wrap(pd_ + rho * (ed - (rho >= 0)), pi_dn_usd_per_mw, rho_usd_per_mwh, eps_dn)
+
+
+def optimal_choice(w_up, w_dn):
+    """Which product to offer (Eq. optimal_c): 1 = Reg-Up, 2 = Reg-Down, 0 = neither.
+
+    Reg-Up when ``w_up ≥ w_dn`` and ``w_up > 0``; Reg-Down when ``w_dn > w_up`` and
+    ``w_dn > 0``; otherwise neither. NaN worths (no data) give "neither".
+
+    Parameters
+    ----------
+    w_up, w_dn : array_like
+        Expected worths [$/MW].
+
+    Returns
+    -------
+    int or ndarray of int8
+        Choice codes, see :data:`CHOICE_LABELS`.
+    """
+    wu = as_float_array("w_up", w_up, allow_nan=True)
+    wd = as_float_array("w_dn", w_dn, allow_nan=True)
+    up = (wu >= wd) & (wu > 0)
+    dn = (wd > wu) & (wd > 0)
+    # NaN compares False everywhere; a NaN partner must not block the valid side.
+    up |= np.isnan(wd) & (wu > 0)
+    dn |= np.isnan(wu) & (wd > 0)
+    code = np.where(up, CHOICE_REGUP, np.where(dn, CHOICE_REGDN, CHOICE_NEITHER)).astype(np.int8)
+    return int(code) if code.ndim == 0 else code
+
+
+def optimal_capacity(w_up, w_dn, capacity_mw):
+    """Optimal day-ahead capacities (c_up*, c_dn*) [MW] (Eq. optimal_c).
+
+    Parameters
+    ----------
+    w_up, w_dn : array_like
+        Expected worths [$/MW].
+    capacity_mw : array_like
+        Facility capacity C [MW], ≥ 0.
+
+    Returns
+    -------
+    c_up_mw, c_dn_mw : float or ndarray
+        Never both positive.
+    """
+    cap = as_float_array("capacity_mw", capacity_mw, nonnegative=True)
+    code = np.asarray(optimal_choice(w_up, w_dn))
+    cu = np.where(code == CHOICE_REGUP, cap, 0.0)
+    cd = np.where(code == CHOICE_REGDN, cap, 0.0)
+    if cu.ndim == 0:
+        return float(cu), float(cd)
+    return cu, cd
+
+
+def max_reward(w_up, w_dn, capacity_mw):
+    """Optimal expected profit of participating, R* = C max(E[w_up], E[w_dn], 0) [$] (Eq. max_reward).
+
+    This is relative to not participating (the ``C max(ρ, 0)`` term is left out).
+    NaN worths count as "no opportunity".
+    """
+    wu = as_float_array("w_up", w_up, allow_nan=True)
+    wd = as_float_array("w_dn", w_dn, allow_nan=True)
+    cap = as_float_array("capacity_mw", capacity_mw, nonnegative=True)
+    best = np.fmax(np.fmax(wu, wd), 0.0)
+    best = np.where(np.isnan(best), 0.0, best)
+    return _wrap(cap * best, w_up, w_dn)
+
+
+class Offer:
+    """Thin convenience wrapper: the optimal offer for given expected worths.
+
+    Parameters
+    ----------
+    w_up, w_dn : array_like
+        Expected worths [$/MW].
+    capacity_mw : float or array_like
+        Facility capacity C [MW].
+
+    Attributes
+    ----------
+    choice : ndarray of int8
+        See :func:`optimal_choice`.
+    c_up_mw, c_dn_mw : ndarray
+        Optimal capacities [MW].
+    reward_usd : ndarray
+        R* [$].
+    """
+
+    def __init__(self, w_up, w_dn, capacity_mw):
+        self.choice = optimal_choice(w_up, w_dn)
+        self.c_up_mw, self.c_dn_mw = optimal_capacity(w_up, w_dn, capacity_mw)
+        self.reward_usd = max_reward(w_up, w_dn, capacity_mw)
+
+    def labels(self):
+        """Choice labels ("Reg-Up", "Reg-Down", "neither")."""
+        code = np.asarray(self.choice)
+        return np.vectorize(CHOICE_LABELS.get, otypes=[object])(code)

@@ -1,0 +1,119 @@
+"""Reference solutions of gridminer's small linear programs, solved with HiGHS (highspy).
+
+The closed forms in :mod:`gridminer.participation` and the allocation rules in
+:mod:`gridminer.dispatch` are what gridminer runs; the functions here solve the *same*
+problems as generic LPs so that tests and benchmarks can check the closed forms against an
+independent solver. They are deliberately simple, one LP per call, and never used on a hot
+path.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["solve_lp", "participation_lp"]
+
+
+def solve_lp(
+    cost: np.ndarray,
+    col_lower: np.ndarray,
+    col_upper: np.ndarray,
+    a_matrix: np.ndarray | None = None,
+    row_lower: np.ndarray | None = None,
+    row_upper: np.ndarray | None = None,
+    *,
+    maximize: bool = False,
+) -> tuple[np.ndarray, float]:
+    """Solve ``min/max cost @ x`` s.t. ``row_lower <= A x <= row_upper``, ``col_lower <= x <= col_upper``.
+
+    Parameters
+    ----------
+    cost : (n,) array
+    col_lower, col_upper : (n,) arrays
+        Variable bounds (``±inf`` allowed).
+    a_matrix : (k, n) array, optional
+        Dense constraint matrix.
+    row_lower, row_upper : (k,) arrays, optional
+        Row bounds.
+    maximize : bool
+        Maximise instead of minimise.
+
+    Returns
+    -------
+    x : (n,) array
+        Optimal primal solution.
+    objective : float
+        Optimal objective value.
+
+    Raises
+    ------
+    RuntimeError
+        If HiGHS does not report an optimal solution.
+    """
+    import highspy
+
+    cost = np.asarray(cost, dtype=float)
+    n = cost.size
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    inf = highspy.kHighsInf
+    lp = highspy.HighsLp()
+    lp.num_col_ = n
+    lp.col_cost_ = cost
+    lp.col_lower_ = np.where(np.isinf(col_lower), -inf, col_lower).astype(float)
+    lp.col_upper_ = np.where(np.isinf(col_upper), inf, col_upper).astype(float)
+    if a_matrix is not None:
+        a = np.atleast_2d(np.asarray(a_matrix, dtype=float))
+        k = a.shape[0]
+        lp.num_row_ = k
+        lp.row_lower_ = np.where(np.isinf(row_lower), -inf, row_lower).astype(float)
+        lp.row_upper_ = np.where(np.isinf(row_upper), inf, row_upper).astype(float)
+        # column-wise (CSC) storage of the dense matrix
+        starts, index, value = [0], [], []
+        for j in range(n):
+            nz = np.nonzero(a[:, j])[0]
+            index.extend(nz.tolist())
+            value.extend(a[nz, j].tolist())
+            starts.append(len(index))
+        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+        lp.a_matrix_.start_ = np.asarray(starts, dtype=np.int32)
+        lp.a_matrix_.index_ = np.asarray(index, dtype=np.int32)
+        lp.a_matrix_.value_ = np.asarray(value, dtype=float)
+    if maximize:
+        lp.sense_ = highspy.ObjSense.kMaximize
+    h.passModel(lp)
+    h.run()
+    status = h.getModelStatus()
+    if status != highspy.HighsModelStatus.kOptimal:
+        raise RuntimeError(f"HiGHS did not find an optimum: {h.modelStatusToString(status)}")
+    sol = h.getSolution()
+    return np.asarray(sol.col_value, dtype=float), float(h.getInfo().objective_function_value)
+
+
+def participation_lp(w_up: float, w_dn: float, capacity_mw: float) -> tuple[float, float, float]:
+    """Solve the day-ahead participation LP (paper Eq. ``convex`` with expected worths).
+
+    ``maximize w_up*c_up + w_dn*c_dn  s.t.  c_up + c_dn <= C, c_up >= 0, c_dn >= 0``.
+
+    Parameters
+    ----------
+    w_up, w_dn : float
+        Expected worth of one MW of Reg-Up / Reg-Down capacity for the hour [$/MW].
+    capacity_mw : float
+        Facility capacity C [MW].
+
+    Returns
+    -------
+    c_up_mw, c_dn_mw, reward_usd : float
+        Optimal capacities [MW] and optimal objective [$] (the participation part of R*).
+    """
+    x, obj = solve_lp(
+        np.array([w_up, w_dn]),
+        np.zeros(2),
+        np.array([np.inf, np.inf]),
+        np.array([[1.0, 1.0]]),
+        np.array([-np.inf]),
+        np.array([capacity_mw]),
+        maximize=True,
+    )
+    return float(x[0]), float(x[1]), obj

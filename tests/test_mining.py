@@ -1,0 +1,126 @@
+"""Mining economics against the paper's Table II and worked numbers (Section IV-A)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from gridminer import mining
+
+D_2023 = 39.35e12  # paper Table II: network difficulty, early 2023
+
+
+@pytest.mark.parametrize(
+    "eff, paper, exact",
+    [(21.5, 147, 161.5), (29.5, 202, 221.6)],  # paper Table II and text: 147 / 202 MWh/BTC
+)
+def test_table2_energy_per_btc(eff, paper, exact):
+    assert round(mining.energy_per_btc_mwh(eff, D_2023, 6.25, convention="paper")) == paper
+    assert mining.energy_per_btc_mwh(eff, D_2023, 6.25) == pytest.approx(exact, abs=0.05)
+
+
+def test_exact_over_paper_ratio_is_2_pow_40_over_1e12():
+    r = mining.energy_per_btc_mwh(21.5, D_2023) / mining.energy_per_btc_mwh(21.5, D_2023, convention="paper")
+    assert r == pytest.approx(2**40 / 1e12, rel=1e-12)
+
+
+def test_revenue_at_paper_price_is_about_150_usd_per_mwh():
+    # "at an exchange rate of $22,050/Bitcoin, the S19 XP's revenue is roughly $150/MWh"
+    e = mining.energy_per_btc_mwh(21.5, D_2023, convention="paper")
+    assert mining.mining_revenue_usd_per_mwh(22_050, e) == pytest.approx(150.1, abs=0.1)
+
+
+@pytest.mark.parametrize("cents, cost", [(5, 50), (10, 100)])
+def test_net_opportunity_cost_50_to_100(cents, cost):
+    # "electricity prices ranging from 5¢/kWh to 10¢/kWh, the net opportunity cost for 1 hour
+    # of cleared capacity ranges from $50/MW to $100/MW" (ρ at 100 % deployment, u/e ≈ 150).
+    e = mining.energy_per_btc_mwh(21.5, D_2023, convention="paper")
+    rho = mining.mining_rate_of_return_usd_per_mwh(22_050, e, mining.cents_per_kwh_to_usd_per_mwh(cents))
+    assert rho == pytest.approx(150 - cost, abs=0.2)
+    assert rho == pytest.approx(100 if cents == 5 else 50, abs=0.2)
+
+
+def test_subsidy_by_date_and_height():
+    dates = pd.to_datetime(["2012-11-27", "2012-11-28", "2016-07-08", "2016-07-09", "2020-05-10",
+                            "2020-05-11", "2024-04-19", "2024-04-20", "2026-01-01"])
+    np.testing.assert_array_equal(mining.block_subsidy_btc(dates), [50, 25, 25, 12.5, 12.5, 6.25, 6.25, 3.125, 3.125])
+    assert mining.block_subsidy_btc(height=[0, 209_999, 210_000, 630_000, 839_999, 840_000]).tolist() == [
+        50, 50, 25, 6.25, 6.25, 3.125]
+    # tz-aware Central time on the halving day (2024-04-20 00:09 UTC was block 840,000)
+    assert mining.block_subsidy_btc(pd.Timestamp("2024-04-19 20:00", tz="America/Chicago")) == 3.125
+    s = pd.Series(pd.to_datetime(["2019-06-01", "2023-02-01"]), index=["a", "b"])
+    out = mining.block_subsidy_btc(s)
+    assert list(out.index) == ["a", "b"] and out.tolist() == [12.5, 6.25]
+
+
+def test_fees_and_pool_fee_scale_reward():
+    assert mining.btc_per_block(6.25, fee_share=0.2, pool_fee=0.02) == pytest.approx(6.25 / 0.8 * 0.98)
+    e0 = mining.energy_per_btc_mwh(21.5, D_2023)
+    e1 = mining.energy_per_btc_mwh(21.5, D_2023, fee_share=0.2)
+    assert e1 == pytest.approx(e0 * 0.8)
+
+
+def test_hashprice_units():
+    hp = mining.hashprice_usd_per_th_day(22_050, D_2023)
+    # 86,400 s / (D 2^32 / 1e12 TH) * 6.25 BTC * $22,050
+    assert hp == pytest.approx(86_400 / (D_2023 * 2**32 / 1e12) * 6.25 * 22_050)
+    assert mining.hashprice_usd_per_ph_day(22_050, D_2023) == pytest.approx(1000 * hp)
+    # consistency: a machine's revenue per MWh from hashprice equals u/e
+    eff = 21.5
+    mwh_per_th_day = eff * 86_400 / 3.6e9
+    assert hp / mwh_per_th_day == pytest.approx(mining.mining_revenue_usd_per_mwh(22_050, mining.energy_per_btc_mwh(eff, D_2023)))
+
+
+def test_series_in_series_out_and_broadcasting():
+    diff = pd.Series([30e12, 40e12], index=pd.to_datetime(["2022-01-01", "2023-01-01"]))
+    e = mining.energy_per_btc_mwh(21.5, diff)
+    assert isinstance(e, pd.Series) and e.index.equals(diff.index)
+    grid = mining.energy_per_btc_mwh(np.array([[21.5], [29.5]]), np.array([30e12, 40e12]))
+    assert grid.shape == (2, 2)
+
+
+@pytest.mark.parametrize(
+    "call, name",
+    [
+        (lambda: mining.energy_per_btc_mwh(21.5, -1.0), "difficulty"),
+        (lambda: mining.energy_per_btc_mwh(0.0, D_2023), "efficiency_j_per_th"),
+        (lambda: mining.energy_per_btc_mwh(np.nan, D_2023), "efficiency_j_per_th"),
+        (lambda: mining.energy_per_btc_mwh(21.5, D_2023, subsidy_btc=0), "subsidy_btc"),
+        (lambda: mining.energy_per_btc_mwh(21.5, D_2023, convention="bogus"), "convention"),
+        (lambda: mining.btc_per_block(6.25, fee_share=1.0), "fee_share"),
+        (lambda: mining.mining_revenue_usd_per_mwh(-5, 150), "btc_price_usd"),
+        (lambda: mining.mining_rate_of_return_usd_per_mwh(22_050, 150, np.nan), "electricity_price_usd_per_mwh"),
+        (lambda: mining.block_subsidy_btc(height=-1), "height"),
+        (lambda: mining.block_subsidy_btc("not a date"), "when"),
+    ],
+)
+def test_bad_input_names_argument(call, name):
+    with pytest.raises(ValueError, match=name):
+        call()
+
+
+def test_catalogue_is_data_and_has_paper_machines():
+    cat = mining.machines()
+    assert cat.loc["Antminer S19 XP", "efficiency_j_per_th"] == 21.5
+    assert cat.loc["Antminer S19j Pro", "efficiency_j_per_th"] == 29.5
+    assert len(cat) >= 5 and (cat["efficiency_j_per_th"] > 0).all()
+    # published J/TH is power / hash rate to within the maker's rounding
+    np.testing.assert_allclose(cat["power_w"] / cat["hashrate_th_per_s"], cat["efficiency_j_per_th"], rtol=0.05)
+
+
+@given(st.floats(1, 200), st.floats(1e9, 1e15), st.floats(0.1, 50))
+def test_energy_scales_linearly(eff, d, sub):
+    e = mining.energy_per_btc_mwh(eff, d, sub)
+    assert mining.energy_per_btc_mwh(2 * eff, d, sub) == pytest.approx(2 * e)
+    assert mining.energy_per_btc_mwh(eff, 2 * d, sub) == pytest.approx(2 * e)
+    assert mining.energy_per_btc_mwh(eff, d, 2 * sub) == pytest.approx(e / 2)
+
+
+def test_machine_class_matches_functions():
+    m = mining.Machine("S19 XP", 21.5)
+    assert m.energy_per_btc_mwh(D_2023) == mining.energy_per_btc_mwh(21.5, D_2023)
+    assert m.rate_of_return_usd_per_mwh(22_050, D_2023, 50.0) == pytest.approx(
+        mining.mining_rate_of_return_usd_per_mwh(22_050, mining.energy_per_btc_mwh(21.5, D_2023), 50.0))
