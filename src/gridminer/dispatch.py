@@ -1,0 +1,982 @@
+"""Real-time regulation dispatch: integral droop control and allocation over a fleet.
+
+Implements the paper's section "Real-Time Dispatch" (El Helou, Menati & Xie, arXiv
+2303.09081, Eqs. ``dispatch``, ``x_bounds``, ``pseudo_optimization``, Propositions 1-3).
+
+Conventions (the paper's)
+-------------------------
+* Time is discrete, ``step_s = 4`` seconds; an *episode* is one market hour, ``T = 900``
+  steps. Capacities are fixed within an episode and the dispatch is reset to ``d0`` (zero by
+  default) at the start of each episode.
+* ``d_i[t]`` [MW] is the regulation dispatch of facility ``i``: **positive = Reg-Down**
+  (consume more), **negative = Reg-Up** (consume less), ``-c_up_i <= d_i <= c_dn_i``.
+* ``x_i[t]`` [MW] is the change of dispatch at step ``t``: ``d[t+1] = d[t] + x[t]`` (integral
+  droop). Ramp limits ``r_lo_i <= x_i <= r_hi_i`` with ``r_lo_i <= 0 <= r_hi_i`` [MW/step].
+* The required change ``Delta[t]`` [MW] is ``beta * (max(0, f - f_hi) + min(0, f - f_lo))``:
+  ``Delta > 0`` when the frequency is high (Reg-Down needed).
+
+Allocation rules (each a function over arrays of shape ``(..., m)``)
+-------------------------------------------------------------------
+* :func:`allocate_equitable` (Prop. 2): ``x = Delta * x_hi / sum(x_hi)`` for ``Delta > 0``,
+  ``x = Delta * x_lo / sum(x_lo)`` for ``Delta < 0``, i.e. proportional to the headroom in the
+  needed direction.
+* :func:`allocate_sparse` (Prop. 3): facilities with the largest headroom in the needed
+  direction are moved fully, in order, until ``Delta`` is met; the last one moved partially,
+  the others not at all. **Ties** (equal headroom) are broken by the **lower facility index
+  first**, so the result is deterministic.
+* Both: when ``Delta`` is beyond the fleet's bound sum (insufficient resources) every facility
+  goes to its bound in the needed direction (the unique optimum of Eq. pseudo_optimization);
+  ``Delta = 0`` gives ``x = 0``. No two entries of ``x`` have opposite signs (Prop. 1).
+
+The per-step kernels are compiled with numba; the batch engine (:func:`simulate`), the public
+array functions and the step-by-step :class:`DispatchController` (the hook of the closed-loop
+grid simulation) all call the *same* kernels, so they give bit-identical results.
+
+Defaults
+--------
+* ``beta_mw_per_hz`` (``None``): :func:`default_beta_mw_per_hz` -- a 0.1 Hz deviation asks for
+  the fleet's full capacity (the larger of sum(c_up), sum(c_dn)) in 5 steps (20 s), i.e.
+  ``beta = max(sum c_up, sum c_dn) / (0.1 Hz * 5)``.
+* Deadband: none by default (``f_lo = f_hi = 60 Hz``, as in the paper's case study); the ERCOT
+  style window is ``f_lo, f_hi = 60 -/+ 0.036 Hz`` (:data:`ERCOT_DEADBAND_HZ`).
+* Synthetic frequency (:func:`synthetic_frequency`): Ornstein-Uhlenbeck around 60 Hz with a
+  stationary standard deviation of 0.015 Hz and a correlation time of 120 s (see there).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from gridminer._validation import as_float_array, check_choice
+
+__all__ = [
+    "STEP_S",
+    "STEPS_PER_HOUR",
+    "ERCOT_DEADBAND_HZ",
+    "METHODS",
+    "required_change_mw",
+    "step_bounds",
+    "allocate_equitable",
+    "allocate_sparse",
+    "allocate",
+    "Fleet",
+    "default_beta_mw_per_hz",
+    "DispatchController",
+    "DispatchResult",
+    "simulate",
+    "jain_index",
+    "synthetic_frequency",
+]
+
+STEP_S = 4.0
+"""ERCOT regulation dispatch interval [s]."""
+STEPS_PER_HOUR = 900
+"""Steps per one-hour episode at 4 s (``T`` in the paper)."""
+ERCOT_DEADBAND_HZ = 0.036
+"""ERCOT-style frequency deadband half-width [Hz] (the window is ``60 -/+ 0.036 Hz``)."""
+METHODS = ("equitable", "sparse")
+_METHOD_CODE = {"equitable": 0, "sparse": 1}
+
+# relative tolerance used to decide "sufficient resources" / "at a bound" in metrics
+_TOL = 1e-9
+
+
+# ---------------------------------------------------------------------------------------
+# compiled per-step kernels (shared by every code path)
+# ---------------------------------------------------------------------------------------
+
+
+@njit(cache=True, nogil=True)
+def _bounds_1d(d, c_up, c_dn, r_lo, r_hi, x_lo, x_hi):  # pragma: no cover - compiled
+    """Eq. x_bounds for one step, clipped so that ``x_lo <= 0 <= x_hi`` (rounding only)."""
+    for i in range(d.shape[0]):
+        lo = max(r_lo[i], -c_up[i] - d[i])
+        hi = min(r_hi[i], c_dn[i] - d[i])
+        x_lo[i] = lo if lo < 0.0 else 0.0
+        x_hi[i] = hi if hi > 0.0 else 0.0
+
+
+@njit(cache=True, nogil=True)
+def _equitable_1d(delta, x_lo, x_hi, x):  # pragma: no cover - compiled
+    """Prop. 2 for one step (bounds with ``x_lo <= 0 <= x_hi``); writes ``x``."""
+    m = x.shape[0]
+    if delta > 0.0:
+        s = 0.0
+        for i in range(m):
+            s += x_hi[i]
+        if delta >= s:
+            for i in range(m):
+                x[i] = x_hi[i]
+        else:
+            scale = delta / s
+            for i in range(m):
+                x[i] = scale * x_hi[i]
+    elif delta < 0.0:
+        s = 0.0
+        for i in range(m):
+            s += x_lo[i]
+        if delta <= s:
+            for i in range(m):
+                x[i] = x_lo[i]
+        else:
+            scale = delta / s
+            for i in range(m):
+                x[i] = scale * x_lo[i]
+    else:
+        for i in range(m):
+            x[i] = 0.0
+
+
+@njit(cache=True, nogil=True)
+def _threshold(work, n, need):  # pragma: no cover - compiled
+    """Weighted selection on ``work[:n]`` (positive values, permuted in place).
+
+    Returns ``(v, g)``: the value ``v`` of the last facility needed when taking values in
+    descending order until their sum reaches ``need`` (``0 < need < sum``), and ``g`` the sum
+    of all values strictly greater than ``v``. Expected O(n) (quickselect with a 3-way
+    partition, median-of-three pivot), so no full sort is needed.
+    """
+    lo = 0
+    hi = n
+    acc = 0.0  # sum of values known to be > every value in work[lo:hi]
+    while True:
+        a = work[lo]
+        b = work[(lo + hi) // 2]
+        c = work[hi - 1]
+        # median of three
+        if a < b:
+            if b < c:
+                p = b
+            elif a < c:
+                p = c
+            else:
+                p = a
+        else:
+            if a < c:
+                p = a
+            elif b < c:
+                p = c
+            else:
+                p = b
+        # 3-way partition of work[lo:hi] into [> p][== p][< p]
+        i = lo
+        lt = lo  # work[lo:lt] > p
+        gt = hi  # work[gt:hi] < p
+        s_gt = 0.0
+        while i < gt:
+            v = work[i]
+            if v > p:
+                s_gt += v
+                work[i] = work[lt]
+                work[lt] = v
+                lt += 1
+                i += 1
+            elif v < p:
+                gt -= 1
+                work[i] = work[gt]
+                work[gt] = v
+            else:
+                i += 1
+        s_eq = p * (gt - lt)
+        if acc + s_gt >= need:
+            hi = lt  # the threshold is among the larger values (non-empty since s_gt > 0)
+        elif acc + s_gt + s_eq >= need:
+            return p, acc + s_gt
+        else:
+            acc += s_gt + s_eq
+            lo = gt
+            if lo >= hi:  # rounding: need marginally above the total
+                return 0.0, acc
+
+
+@njit(cache=True, nogil=True)
+def _sparse_side(delta, bound, sign, x, work):  # pragma: no cover - compiled
+    """Prop. 3 on one side: ``a = sign*bound >= 0`` is the headroom, ``need = sign*delta > 0``."""
+    m = x.shape[0]
+    need = sign * delta
+    n = 0
+    total = 0.0
+    for i in range(m):
+        a = sign * bound[i]
+        if a > 0.0:
+            work[n] = a
+            n += 1
+            total += a
+    if need >= total:  # insufficient (or exactly sufficient): everyone at the bound
+        for i in range(m):
+            x[i] = bound[i]
+        return
+    v, g = _threshold(work, n, need)
+    rest = need - g  # to be taken from facilities with headroom == v, lower index first
+    for i in range(m):
+        a = sign * bound[i]
+        if a > v:
+            x[i] = bound[i]
+        elif a == v and rest > 0.0:
+            if rest >= v:
+                x[i] = bound[i]
+                rest -= v
+            else:
+                x[i] = sign * rest
+                rest = 0.0
+        else:
+            x[i] = 0.0
+
+
+@njit(cache=True, nogil=True)
+def _sparse_1d(delta, x_lo, x_hi, x, work):  # pragma: no cover - compiled
+    """Prop. 3 for one step (bounds with ``x_lo <= 0 <= x_hi``); ``work`` is scratch (m,)."""
+    if delta > 0.0:
+        _sparse_side(delta, x_hi, 1.0, x, work)
+    elif delta < 0.0:
+        _sparse_side(delta, x_lo, -1.0, x, work)
+    else:
+        for i in range(x.shape[0]):
+            x[i] = 0.0
+
+
+@njit(cache=True, nogil=True)
+def _allocate_rows(method, delta, x_lo, x_hi, x):  # pragma: no cover - compiled
+    """Apply rule ``method`` (0 equitable, 1 sparse) row by row: delta (n,), bounds (n, m)."""
+    work = np.empty(x.shape[1])
+    for r in range(x.shape[0]):
+        if method == 0:
+            _equitable_1d(delta[r], x_lo[r], x_hi[r], x[r])
+        else:
+            _sparse_1d(delta[r], x_lo[r], x_hi[r], x[r], work)
+
+
+@njit(cache=True, nogil=True)
+def _step_1d(method, delta, d, c_up, c_dn, r_lo, r_hi, x_lo, x_hi, x, work):  # pragma: no cover
+    """One controller step: bounds, allocation, ``d += x`` (clamped to the capacity box)."""
+    _bounds_1d(d, c_up, c_dn, r_lo, r_hi, x_lo, x_hi)
+    if method == 0:
+        _equitable_1d(delta, x_lo, x_hi, x)
+    else:
+        _sparse_1d(delta, x_lo, x_hi, x, work)
+    for i in range(d.shape[0]):
+        v = d[i] + x[i]
+        if v > c_dn[i]:
+            v = c_dn[i]
+        elif v < -c_up[i]:
+            v = -c_up[i]
+        d[i] = v
+
+
+@njit(cache=True, nogil=True)
+def _run(method, delta, d0, c_up, c_dn, r_lo, r_hi, keep, x_out, d_out,
+         sum_x, n_moved, e_up, e_dn, movement, moved_steps, cap_steps):  # pragma: no cover
+    """Advance every episode (rows of ``delta`` (E, T)) from ``d0`` and accumulate metrics.
+
+    Outputs: ``sum_x`` (E, T) and ``n_moved`` (E, T) per step; ``e_up``/``e_dn`` (E, m) sums
+    of ``min(d, 0)`` / ``max(d, 0)`` over the steps of each episode [MW-steps]; ``movement``
+    (m,) sum of ``|x|``; ``moved_steps`` (m,) steps with ``x != 0``; ``cap_steps`` (m,) steps
+    ending at a capacity limit. ``x_out``/``d_out`` (E, T, m) are filled only when ``keep``.
+    """
+    n_ep, n_t = delta.shape
+    m = d0.shape[0]
+    d = np.empty(m)
+    x = np.empty(m)
+    x_lo = np.empty(m)
+    x_hi = np.empty(m)
+    work = np.empty(m)
+    for e in range(n_ep):
+        for i in range(m):
+            d[i] = d0[i]
+        for t in range(n_t):
+            _step_1d(method, delta[e, t], d, c_up, c_dn, r_lo, r_hi, x_lo, x_hi, x, work)
+            s = 0.0
+            k = 0
+            for i in range(m):
+                xi = x[i]
+                di = d[i]
+                s += xi
+                if xi != 0.0:
+                    k += 1
+                    moved_steps[i] += 1
+                    movement[i] += abs(xi)
+                if di > 0.0:
+                    e_dn[e, i] += di
+                    if di >= c_dn[i]:
+                        cap_steps[i] += 1
+                elif di < 0.0:
+                    e_up[e, i] += di
+                    if di <= -c_up[i]:
+                        cap_steps[i] += 1
+            sum_x[e, t] = s
+            n_moved[e, t] = k
+            if keep:
+                for i in range(m):
+                    x_out[e, t, i] = x[i]
+                    d_out[e, t, i] = d[i]
+
+
+# ---------------------------------------------------------------------------------------
+# public array functions
+# ---------------------------------------------------------------------------------------
+
+
+def required_change_mw(frequency_hz, beta_mw_per_hz, f_lo_hz=60.0, f_hi_hz=60.0) -> np.ndarray:
+    """Required change of net dispatch (paper Eq. ``dispatch``).
+
+    ``Delta = beta * (max(0, f - f_hi) + min(0, f - f_lo))``; positive when the frequency is
+    above the window (Reg-Down: consume more), negative below it, zero inside.
+
+    Parameters
+    ----------
+    frequency_hz : array_like
+        System frequency [Hz], any shape; NaN is rejected.
+    beta_mw_per_hz : float
+        Gain ``beta > 0`` [MW/Hz per step].
+    f_lo_hz, f_hi_hz : float
+        Acceptable window ``f_lo <= f_hi`` [Hz] (default 60 Hz both: no deadband).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``Delta`` [MW per step], same shape as ``frequency_hz``.
+    """
+    f = as_float_array("frequency_hz", frequency_hz, positive=True)
+    beta = float(as_float_array("beta_mw_per_hz", beta_mw_per_hz, positive=True))
+    f_lo, f_hi = _window(f_lo_hz, f_hi_hz)
+    return beta * (np.maximum(0.0, f - f_hi) + np.minimum(0.0, f - f_lo))
+
+
+def _window(f_lo_hz, f_hi_hz) -> tuple[float, float]:
+    f_lo = float(as_float_array("f_lo_hz", f_lo_hz, positive=True))
+    f_hi = float(as_float_array("f_hi_hz", f_hi_hz, positive=True))
+    if f_lo > f_hi:
+        raise ValueError(f"f_lo_hz ({f_lo}) must be <= f_hi_hz ({f_hi})")
+    return f_lo, f_hi
+
+
+def step_bounds(d_mw, c_up_mw, c_dn_mw, r_lo_mw, r_hi_mw) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds on the change of dispatch at one step (paper Eq. ``x_bounds``).
+
+    ``x_lo = max(r_lo, -c_up - d)``, ``x_hi = min(r_hi, c_dn - d)``.
+
+    Parameters
+    ----------
+    d_mw : array_like, shape (..., m)
+        Current dispatch [MW], within ``[-c_up, c_dn]`` (checked, with a 1e-9 relative slack
+        for rounding; entries a rounding error outside get zero headroom towards the limit).
+    c_up_mw, c_dn_mw : array_like, broadcastable to ``d_mw``
+        Reg-Up / Reg-Down capacities [MW], ``>= 0``.
+    r_lo_mw, r_hi_mw : array_like, broadcastable to ``d_mw``
+        Ramp limits per step [MW], ``r_lo <= 0 <= r_hi``.
+
+    Returns
+    -------
+    x_lo_mw, x_hi_mw : numpy.ndarray
+        Broadcast shape; ``x_lo <= 0 <= x_hi``.
+    """
+    d = as_float_array("d_mw", d_mw)
+    c_up = as_float_array("c_up_mw", c_up_mw, nonnegative=True)
+    c_dn = as_float_array("c_dn_mw", c_dn_mw, nonnegative=True)
+    r_lo = as_float_array("r_lo_mw", r_lo_mw, nonpositive=True)
+    r_hi = as_float_array("r_hi_mw", r_hi_mw, nonnegative=True)
+    slack = _TOL * np.maximum(1.0, np.maximum(c_up, c_dn))
+    bad = (d > c_dn + slack) | (d < -c_up - slack)
+    if np.any(bad):
+        idx = np.argwhere(np.broadcast_to(bad, np.broadcast_shapes(d.shape, bad.shape)))[0]
+        raise ValueError(
+            f"d_mw: dispatch outside the capacity box [-c_up, c_dn] at index {tuple(idx.tolist())}"
+        )
+    x_lo = np.minimum(0.0, np.maximum(r_lo, -c_up - d)) + 0.0  # + 0.0: no negative zeros
+    x_hi = np.maximum(0.0, np.minimum(r_hi, c_dn - d)) + 0.0
+    return x_lo, x_hi
+
+
+def _check_alloc_inputs(delta_mw, x_lo_mw, x_hi_mw):
+    delta = as_float_array("delta_mw", delta_mw)
+    x_lo = as_float_array("x_lo_mw", x_lo_mw, nonpositive=True)
+    x_hi = as_float_array("x_hi_mw", x_hi_mw, nonnegative=True)
+    if x_lo.ndim == 0 or x_hi.ndim == 0:
+        raise ValueError("x_lo_mw, x_hi_mw: expected arrays with the facilities on the last axis")
+    try:
+        shape = np.broadcast_shapes(delta.shape + (1,), x_lo.shape, x_hi.shape)
+    except ValueError as exc:
+        raise ValueError(
+            f"delta_mw {delta.shape} and bounds {x_lo.shape}, {x_hi.shape}: expected delta of "
+            "shape (...) and bounds of shape (..., m)"
+        ) from exc
+    m = shape[-1]
+    lead = shape[:-1]
+    delta = np.ascontiguousarray(np.broadcast_to(delta, lead)).reshape(-1)
+    x_lo = np.ascontiguousarray(np.broadcast_to(x_lo, shape)).reshape(-1, m)
+    x_hi = np.ascontiguousarray(np.broadcast_to(x_hi, shape)).reshape(-1, m)
+    return delta, x_lo, x_hi, shape
+
+
+def allocate(delta_mw, x_lo_mw, x_hi_mw, method: str = "equitable") -> np.ndarray:
+    """Allocate the required change ``delta`` over facilities with rule ``method``.
+
+    Solves the per-step problem (paper Eq. ``pseudo_optimization``)
+    ``min |delta - sum(x)|  s.t.  x_lo <= x <= x_hi`` with the chosen rule.
+
+    Parameters
+    ----------
+    delta_mw : array_like, shape (...)
+        Required change [MW] per step (Eq. dispatch).
+    x_lo_mw, x_hi_mw : array_like, shape (..., m)
+        Bounds (Eq. x_bounds) with ``x_lo <= 0 <= x_hi`` [MW].
+    method : {"equitable", "sparse"}
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., m)
+        Change of dispatch ``x`` [MW].
+    """
+    check_choice("method", method, METHODS)
+    delta, x_lo, x_hi, shape = _check_alloc_inputs(delta_mw, x_lo_mw, x_hi_mw)
+    x = np.empty_like(x_lo)
+    _allocate_rows(_METHOD_CODE[method], delta, x_lo, x_hi, x)
+    return x.reshape(shape)
+
+
+def allocate_equitable(delta_mw, x_lo_mw, x_hi_mw) -> np.ndarray:
+    """Equitable dispatch (paper Proposition 2), with the saturated cases.
+
+    ``x = delta * x_hi / sum(x_hi)`` if ``0 < delta < sum(x_hi)``, ``x = delta * x_lo /
+    sum(x_lo)`` if ``sum(x_lo) < delta < 0``; ``x = x_hi`` (``x_lo``) when ``delta`` is at or
+    beyond the bound sum; ``x = 0`` when ``delta = 0``.
+
+    Parameters
+    ----------
+    delta_mw : array_like, shape (...)
+        Required change [MW].
+    x_lo_mw, x_hi_mw : array_like, shape (..., m)
+        Bounds with ``x_lo <= 0 <= x_hi`` [MW].
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., m)
+        ``x`` [MW]; ``sum(x) == delta`` (to rounding) with sufficient resources.
+    """
+    return allocate(delta_mw, x_lo_mw, x_hi_mw, "equitable")
+
+
+def allocate_sparse(delta_mw, x_lo_mw, x_hi_mw) -> np.ndarray:
+    """Sparse dispatch (paper Proposition 3), with the saturated cases.
+
+    For ``delta > 0``: take facilities in descending order of ``x_hi`` -- **ties by lower
+    index first** -- moving each fully to ``x_hi`` until the next one would overshoot; that
+    one takes the remainder, the rest stay at 0. Symmetrically for ``delta < 0`` with ``x_lo``
+    (most negative first). Beyond the bound sum every facility is at its bound. Implemented
+    with an expected-linear-time weighted selection (no full sort).
+
+    Parameters
+    ----------
+    delta_mw : array_like, shape (...)
+        Required change [MW].
+    x_lo_mw, x_hi_mw : array_like, shape (..., m)
+        Bounds with ``x_lo <= 0 <= x_hi`` [MW].
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., m)
+        ``x`` [MW] with the fewest non-zero entries that meets ``delta``.
+    """
+    return allocate(delta_mw, x_lo_mw, x_hi_mw, "sparse")
+
+
+# ---------------------------------------------------------------------------------------
+# fleet
+# ---------------------------------------------------------------------------------------
+
+FLEET_COLUMNS = ("name", "c_up_mw", "c_dn_mw", "ramp_up_mw_per_s", "ramp_dn_mw_per_s")
+
+
+@dataclass(frozen=True)
+class Fleet:
+    """Facilities cleared for regulation in an episode.
+
+    Parameters
+    ----------
+    name : sequence of str, shape (m,)
+        Unique facility names.
+    c_up_mw, c_dn_mw : array_like, shape (m,)
+        Reg-Up / Reg-Down capacity [MW], ``>= 0`` (0 = does not offer that direction).
+    ramp_up_mw_per_s : array_like, shape (m,)
+        How fast the facility delivers Reg-Up, i.e. lowers consumption (``x < 0``) [MW/s].
+    ramp_dn_mw_per_s : array_like, shape (m,)
+        How fast it delivers Reg-Down, i.e. raises consumption (``x > 0``) [MW/s].
+    """
+
+    name: np.ndarray
+    c_up_mw: np.ndarray
+    c_dn_mw: np.ndarray
+    ramp_up_mw_per_s: np.ndarray
+    ramp_dn_mw_per_s: np.ndarray
+
+    def __post_init__(self):
+        names = np.asarray(self.name, dtype=object).reshape(-1)
+        m = names.size
+        if m == 0:
+            raise ValueError("Fleet: at least one facility is required")
+        for i, n in enumerate(names):
+            if not isinstance(n, str) or not n.strip():
+                raise ValueError(f"Fleet.name: facility {i} has an empty or non-string name {n!r}")
+        uniq, counts = np.unique(names.astype(str), return_counts=True)
+        if (counts > 1).any():
+            raise ValueError(f"Fleet.name: duplicate facility name {uniq[counts > 1][0]!r}")
+        object.__setattr__(self, "name", names.astype(str))
+        for fld in FLEET_COLUMNS[1:]:
+            arr = as_float_array(f"Fleet.{fld}", getattr(self, fld), nonnegative=True)
+            arr = np.ascontiguousarray(np.broadcast_to(arr, (m,)) if arr.ndim == 0 else arr, dtype=float)
+            if arr.shape != (m,):
+                raise ValueError(f"Fleet.{fld}: expected {m} values (one per facility), got shape {arr.shape}")
+            arr.setflags(write=False)
+            object.__setattr__(self, fld, arr)
+
+    def __len__(self) -> int:
+        return self.name.size
+
+    @classmethod
+    def from_frame(cls, df, source: str = "facility table") -> "Fleet":
+        """Build from a table with columns ``name, c_up_mw, c_dn_mw, ramp_up_mw_per_s,
+        ramp_dn_mw_per_s`` (see :func:`gridminer.data.traces.read_facilities`).
+
+        Errors name ``source`` and the 1-based data row.
+        """
+        validate_facility_frame(df, source)
+        return cls(*(df[c].to_numpy() for c in FLEET_COLUMNS))
+
+    def to_frame(self):
+        """The fleet as a :class:`pandas.DataFrame` with the standard columns."""
+        import pandas as pd
+
+        return pd.DataFrame({c: getattr(self, c) for c in FLEET_COLUMNS})
+
+    def ramp_bounds(self, step_s: float = STEP_S) -> tuple[np.ndarray, np.ndarray]:
+        """Ramp limits per step [MW]: ``r_lo = -ramp_up*step <= 0 <= r_hi = ramp_dn*step``."""
+        step = float(as_float_array("step_s", step_s, positive=True))
+        return -self.ramp_up_mw_per_s * step, self.ramp_dn_mw_per_s * step
+
+    @property
+    def total_c_up_mw(self) -> float:
+        return float(self.c_up_mw.sum())
+
+    @property
+    def total_c_dn_mw(self) -> float:
+        return float(self.c_dn_mw.sum())
+
+
+def validate_facility_frame(df, source: str = "facility table") -> None:
+    """Check a facility table; ``ValueError`` naming ``source``, the 1-based row and field."""
+    missing = [c for c in FLEET_COLUMNS if c not in df.columns]
+    if missing:
+        raise ValueError(
+            f"{source}: missing column(s) {missing}; expected columns {list(FLEET_COLUMNS)}"
+        )
+    if len(df) == 0:
+        raise ValueError(f"{source}: no facilities (empty table)")
+    names = df["name"]
+    for row, n in enumerate(names.tolist(), start=1):
+        if not isinstance(n, str) or not n.strip():
+            raise ValueError(f"{source}: row {row}: field 'name' is empty or not text ({n!r})")
+    dup = names[names.duplicated()]
+    if len(dup):
+        row = int(np.flatnonzero(names.duplicated().to_numpy())[0]) + 1
+        raise ValueError(f"{source}: row {row}: duplicate facility name {dup.iloc[0]!r}")
+    import pandas as pd
+
+    for col in FLEET_COLUMNS[1:]:
+        vals = pd.to_numeric(df[col], errors="coerce").to_numpy(dtype=float)
+        raw = df[col].tolist()
+        for row, (v, r) in enumerate(zip(vals, raw), start=1):
+            if not np.isfinite(v):
+                raise ValueError(f"{source}: row {row}: field {col!r} must be a finite number, got {r!r}")
+            if v < 0:
+                raise ValueError(f"{source}: row {row}: field {col!r} must be >= 0, got {v!r}")
+
+
+def default_beta_mw_per_hz(fleet: Fleet, deviation_hz: float = 0.1, steps: int = 5) -> float:
+    """Default droop gain [MW/Hz per step]: ``deviation_hz`` asks for the full capacity in
+    ``steps`` steps, ``beta = max(sum c_up, sum c_dn) / (deviation_hz * steps)``.
+
+    With the defaults (0.1 Hz, 5 steps = 20 s) a 100 MW fleet gets ``beta = 200 MW/Hz``.
+    """
+    cap = max(fleet.total_c_up_mw, fleet.total_c_dn_mw)
+    if cap <= 0:
+        raise ValueError("fleet: total capacity is zero in both directions; cannot derive beta")
+    return cap / (float(deviation_hz) * int(steps))
+
+
+# ---------------------------------------------------------------------------------------
+# step-by-step controller (closed-loop hook)
+# ---------------------------------------------------------------------------------------
+
+
+class DispatchController:
+    """Integral-droop regulation dispatcher advanced one 4-s step at a time.
+
+    This is the hook the closed-loop grid simulation calls every step: give it the measured
+    frequency, get the change of dispatch ``x`` per facility; the dispatch ``d`` after the
+    step is :attr:`d_mw`. Uses the same compiled kernels as :func:`simulate`.
+
+    Parameters
+    ----------
+    fleet : Fleet
+    method : {"equitable", "sparse"}
+    beta_mw_per_hz : float, optional
+        Gain [MW/Hz per step]; default :func:`default_beta_mw_per_hz`.
+    f_lo_hz, f_hi_hz : float
+        Deadband window [Hz].
+    step_s : float
+        Step length [s] (sets the ramp limits per step).
+    d0_mw : array_like, optional
+        Dispatch at the start (and after :meth:`reset`) [MW], default zeros; within capacity.
+    """
+
+    def __init__(self, fleet: Fleet, method: str = "equitable", beta_mw_per_hz: float | None = None,
+                 f_lo_hz: float = 60.0, f_hi_hz: float = 60.0, step_s: float = STEP_S,
+                 d0_mw=None):
+        if not isinstance(fleet, Fleet):
+            raise ValueError(f"fleet: expected a Fleet, got {type(fleet).__name__}")
+        self.fleet = fleet
+        self.method = check_choice("method", method, METHODS)
+        self._code = _METHOD_CODE[method]
+        self.beta_mw_per_hz = float(
+            default_beta_mw_per_hz(fleet) if beta_mw_per_hz is None
+            else as_float_array("beta_mw_per_hz", beta_mw_per_hz, positive=True)
+        )
+        self.f_lo_hz, self.f_hi_hz = _window(f_lo_hz, f_hi_hz)
+        self.step_s = float(as_float_array("step_s", step_s, positive=True))
+        m = len(fleet)
+        self._c_up = np.ascontiguousarray(fleet.c_up_mw)
+        self._c_dn = np.ascontiguousarray(fleet.c_dn_mw)
+        r_lo, r_hi = fleet.ramp_bounds(self.step_s)
+        self._r_lo, self._r_hi = np.ascontiguousarray(r_lo), np.ascontiguousarray(r_hi)
+        self.d0_mw = _check_d0(d0_mw, fleet)
+        self.d_mw = self.d0_mw.copy()
+        self.x_mw = np.zeros(m)
+        self.delta_mw = 0.0
+        self._x_lo = np.empty(m)
+        self._x_hi = np.empty(m)
+        self._work = np.empty(m)
+
+    def reset(self, d0_mw=None) -> None:
+        """Start a new episode: ``d = d0`` (the constructor's, or the one given)."""
+        if d0_mw is not None:
+            self.d0_mw = _check_d0(d0_mw, self.fleet)
+        self.d_mw = self.d0_mw.copy()
+        self.x_mw = np.zeros(len(self.fleet))
+        self.delta_mw = 0.0
+
+    def step(self, frequency_hz: float) -> np.ndarray:
+        """Advance one step at measured frequency ``frequency_hz`` [Hz]; return ``x`` [MW] (m,)."""
+        f = float(as_float_array("frequency_hz", frequency_hz, positive=True))
+        delta = self.beta_mw_per_hz * (max(0.0, f - self.f_hi_hz) + min(0.0, f - self.f_lo_hz))
+        return self.step_delta(delta)
+
+    def step_delta(self, delta_mw: float) -> np.ndarray:
+        """Advance one step with a given required change ``delta_mw`` [MW]; return ``x`` [MW]."""
+        delta = float(as_float_array("delta_mw", delta_mw))
+        x = np.empty(len(self.fleet))
+        _step_1d(self._code, delta, self.d_mw, self._c_up, self._c_dn, self._r_lo, self._r_hi,
+                 self._x_lo, self._x_hi, x, self._work)
+        self.delta_mw = delta
+        self.x_mw = x
+        return x
+
+    @property
+    def headroom_mw(self) -> tuple[float, float]:
+        """Fleet headroom from the current dispatch [MW]: ``(sum(c_up + d), sum(c_dn - d))``."""
+        return float((self._c_up + self.d_mw).sum()), float((self._c_dn - self.d_mw).sum())
+
+
+def _check_d0(d0_mw, fleet: Fleet) -> np.ndarray:
+    m = len(fleet)
+    if d0_mw is None:
+        return np.zeros(m)
+    d0 = as_float_array("d0_mw", d0_mw)
+    d0 = np.array(np.broadcast_to(d0, (m,)), dtype=float)
+    bad = (d0 > fleet.c_dn_mw) | (d0 < -fleet.c_up_mw)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(
+            f"d0_mw: facility {fleet.name[i]!r} starts at {d0[i]} MW, outside "
+            f"[-c_up, c_dn] = [{-fleet.c_up_mw[i]}, {fleet.c_dn_mw[i]}]"
+        )
+    return d0
+
+
+# ---------------------------------------------------------------------------------------
+# batch engine and metrics
+# ---------------------------------------------------------------------------------------
+
+
+def jain_index(values) -> float:
+    """Jain's fairness index ``(sum y)^2 / (n * sum y^2)`` in ``[1/n, 1]``; 1.0 if all zero."""
+    y = np.asarray(values, dtype=float).reshape(-1)
+    if y.size == 0:
+        return float("nan")
+    s2 = float(np.sum(y * y))
+    if s2 == 0.0:
+        return 1.0
+    return float(np.sum(y) ** 2 / (y.size * s2))
+
+
+@dataclass
+class DispatchResult:
+    """Outcome of :func:`simulate`.
+
+    Arrays follow the frequency input: ``frequency_hz`` and ``delta_mw`` have its shape
+    (``(T,)`` or ``(episodes, T)``); ``x_mw`` (change at each step) and ``d_mw`` (dispatch
+    *after* each step) add a trailing facility axis, and are ``None`` when paths were not
+    kept. ``sum_x_mw`` and ``n_moved`` are always kept. ``energy_up_mwh`` (<= 0) and
+    ``energy_dn_mwh`` (>= 0) are per episode and facility, (episodes, m): the dispatch after
+    each step held for one step.
+    """
+
+    fleet: Fleet
+    method: str
+    beta_mw_per_hz: float
+    f_lo_hz: float
+    f_hi_hz: float
+    step_s: float
+    frequency_hz: np.ndarray
+    delta_mw: np.ndarray
+    sum_x_mw: np.ndarray
+    n_moved: np.ndarray
+    energy_up_mwh: np.ndarray
+    energy_dn_mwh: np.ndarray
+    movement_mw: np.ndarray
+    moved_steps: np.ndarray
+    at_capacity_steps: np.ndarray
+    x_mw: np.ndarray | None = None
+    d_mw: np.ndarray | None = None
+    synthetic: bool = False
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def n_steps(self) -> int:
+        return int(self.delta_mw.size)
+
+    @property
+    def hours(self) -> float:
+        return self.n_steps * self.step_s / 3600.0
+
+    @property
+    def tracking_error_mw(self) -> np.ndarray:
+        """``|Delta - sum(x)|`` per step [MW]."""
+        return np.abs(self.delta_mw - self.sum_x_mw)
+
+    @property
+    def saturated(self) -> np.ndarray:
+        """Steps where the fleet could not meet ``Delta`` (insufficient resources), bool."""
+        scale = np.maximum(1.0, np.abs(self.delta_mw))
+        return self.tracking_error_mw > _TOL * scale
+
+    def deployment_rates(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per episode and facility ``(eps_up <= 0, eps_dn >= 0)`` = energy / (capacity x hours);
+        0 where the capacity is 0. Shape (episodes, m)."""
+        ep_hours = self.delta_mw.shape[-1] * self.step_s / 3600.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            up = np.where(self.fleet.c_up_mw > 0, self.energy_up_mwh / (self.fleet.c_up_mw * ep_hours), 0.0)
+            dn = np.where(self.fleet.c_dn_mw > 0, self.energy_dn_mwh / (self.fleet.c_dn_mw * ep_hours), 0.0)
+        return up, dn
+
+    def metrics(self) -> dict:
+        """Run totals and a ``facilities`` map (JSON-ready floats).
+
+        Run: tracking error (mean / max MW, total MWh), time saturated [h] and share,
+        energy deployed up (<= 0) / down (>= 0) [MWh], fleet deployment rates, facilities moved
+        per step (mean, max), total absolute movement [MW], Jain's index of deployed energy
+        per MW of capacity. Per facility: energy up/down [MWh], ``deployment_rate_up`` (<= 0)
+        and ``deployment_rate_dn`` (>= 0), hours at a capacity limit, steps moved, movement.
+        """
+        dt_h = self.step_s / 3600.0
+        hours = self.hours
+        err = self.tracking_error_mw
+        sat = self.saturated
+        f = self.fleet
+        e_up = self.energy_up_mwh.sum(axis=0)
+        e_dn = self.energy_dn_mwh.sum(axis=0)
+        cap = f.c_up_mw + f.c_dn_mw
+        per_cap = np.where(cap > 0, (np.abs(e_up) + e_dn) / np.where(cap > 0, cap, 1.0), 0.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rate_up = np.where(f.c_up_mw > 0, e_up / (f.c_up_mw * hours), 0.0)
+            rate_dn = np.where(f.c_dn_mw > 0, e_dn / (f.c_dn_mw * hours), 0.0)
+        tot_up, tot_dn = f.total_c_up_mw, f.total_c_dn_mw
+        facilities = {}
+        for i, name in enumerate(f.name):
+            facilities[str(name)] = {
+                "c_up_mw": float(f.c_up_mw[i]),
+                "c_dn_mw": float(f.c_dn_mw[i]),
+                "energy_up_mwh": float(e_up[i]),
+                "energy_dn_mwh": float(e_dn[i]),
+                "deployment_rate_up": float(rate_up[i]),
+                "deployment_rate_dn": float(rate_dn[i]),
+                "time_at_capacity_h": float(self.at_capacity_steps[i] * dt_h),
+                "steps_moved": int(self.moved_steps[i]),
+                "share_of_steps_moved": float(self.moved_steps[i] / self.n_steps),
+                "movement_mw": float(self.movement_mw[i]),
+            }
+        return {
+            "method": self.method,
+            "synthetic_frequency": bool(self.synthetic),
+            "beta_mw_per_hz": self.beta_mw_per_hz,
+            "f_lo_hz": self.f_lo_hz,
+            "f_hi_hz": self.f_hi_hz,
+            "step_s": self.step_s,
+            "episodes": int(self.delta_mw.shape[0]) if self.delta_mw.ndim == 2 else 1,
+            "steps": self.n_steps,
+            "hours": hours,
+            "n_facilities": len(f),
+            "tracking_error_mean_mw": float(err.mean()),
+            "tracking_error_max_mw": float(err.max()),
+            "tracking_error_mwh": float(err.sum() * dt_h),
+            "required_energy_abs_mwh": float(np.abs(self.delta_mw).sum() * dt_h),
+            "time_saturated_h": float(sat.sum() * dt_h),
+            "share_saturated": float(sat.mean()),
+            "energy_up_mwh": float(e_up.sum()),
+            "energy_dn_mwh": float(e_dn.sum()),
+            "deployment_rate_up": float(e_up.sum() / (tot_up * hours)) if tot_up > 0 else 0.0,
+            "deployment_rate_dn": float(e_dn.sum() / (tot_dn * hours)) if tot_dn > 0 else 0.0,
+            "facilities_moved_mean": float(self.n_moved.mean()),
+            "facilities_moved_max": int(self.n_moved.max()),
+            "movement_mw": float(self.movement_mw.sum()),
+            "fairness_jain": jain_index(per_cap[cap > 0]),
+            "facilities": facilities,
+        }
+
+
+_KEEP_LIMIT = 25_000_000  # facility-steps above which paths are not kept by default (~200 MB/array)
+
+
+def simulate(frequency_hz, fleet: Fleet, method: str = "equitable", beta_mw_per_hz: float | None = None,
+             f_lo_hz: float = 60.0, f_hi_hz: float = 60.0, step_s: float = STEP_S, *,
+             d0_mw=None, keep_paths: bool | None = None, synthetic: bool = False) -> DispatchResult:
+    """Run the dispatch over a frequency trace, many independent episodes at once.
+
+    Parameters
+    ----------
+    frequency_hz : array_like, shape (T,) or (episodes, T)
+        Frequency [Hz] at each step; each row is an episode (an hour when ``T = 900``), with
+        the dispatch reset to ``d0`` at its start.
+    fleet : Fleet
+    method : {"equitable", "sparse"}
+    beta_mw_per_hz : float, optional
+        Gain [MW/Hz per step]; default :func:`default_beta_mw_per_hz`.
+    f_lo_hz, f_hi_hz : float
+        Deadband window [Hz].
+    step_s : float
+        Step [s].
+    d0_mw : array_like, optional
+        Dispatch at each episode start [MW] (default 0).
+    keep_paths : bool, optional
+        Keep ``x`` and ``d`` for every step and facility (memory ``16 * episodes * T * m``
+        bytes). Default: keep when ``episodes * T * m <= 25e6``. Metrics never need them.
+    synthetic : bool
+        Mark the result (and its metrics) as computed on a synthetic trace.
+
+    Returns
+    -------
+    DispatchResult
+    """
+    if not isinstance(fleet, Fleet):
+        raise ValueError(f"fleet: expected a Fleet, got {type(fleet).__name__}")
+    check_choice("method", method, METHODS)
+    f = as_float_array("frequency_hz", frequency_hz, positive=True)
+    if f.ndim not in (1, 2) or f.shape[-1] == 0:
+        raise ValueError(f"frequency_hz: expected shape (T,) or (episodes, T), got {f.shape}")
+    beta = float(default_beta_mw_per_hz(fleet) if beta_mw_per_hz is None
+                 else as_float_array("beta_mw_per_hz", beta_mw_per_hz, positive=True))
+    f_lo, f_hi = _window(f_lo_hz, f_hi_hz)
+    step = float(as_float_array("step_s", step_s, positive=True))
+    delta = required_change_mw(f, beta, f_lo, f_hi)
+    delta2 = np.ascontiguousarray(np.atleast_2d(delta))
+    n_ep, n_t = delta2.shape
+    m = len(fleet)
+    if keep_paths is None:
+        keep_paths = n_ep * n_t * m <= _KEEP_LIMIT
+    d0 = _check_d0(d0_mw, fleet)
+    r_lo, r_hi = fleet.ramp_bounds(step)
+    shape3 = (n_ep, n_t, m) if keep_paths else (1, 1, 1)
+    x_out = np.zeros(shape3)
+    d_out = np.zeros(shape3)
+    sum_x = np.zeros((n_ep, n_t))
+    n_moved = np.zeros((n_ep, n_t), dtype=np.int64)
+    e_up = np.zeros((n_ep, m))
+    e_dn = np.zeros((n_ep, m))
+    movement = np.zeros(m)
+    moved_steps = np.zeros(m, dtype=np.int64)
+    cap_steps = np.zeros(m, dtype=np.int64)
+    _run(_METHOD_CODE[method], delta2, d0, np.ascontiguousarray(fleet.c_up_mw),
+         np.ascontiguousarray(fleet.c_dn_mw), np.ascontiguousarray(r_lo), np.ascontiguousarray(r_hi),
+         bool(keep_paths), x_out, d_out, sum_x, n_moved, e_up, e_dn, movement, moved_steps, cap_steps)
+    dt_h = step / 3600.0
+    one = f.ndim == 1
+    return DispatchResult(
+        fleet=fleet, method=method, beta_mw_per_hz=beta, f_lo_hz=f_lo, f_hi_hz=f_hi, step_s=step,
+        frequency_hz=f, delta_mw=delta,
+        sum_x_mw=sum_x[0] if one else sum_x, n_moved=n_moved[0] if one else n_moved,
+        energy_up_mwh=e_up * dt_h, energy_dn_mwh=e_dn * dt_h,
+        movement_mw=movement, moved_steps=moved_steps, at_capacity_steps=cap_steps,
+        x_mw=(x_out[0] if one else x_out) if keep_paths else None,
+        d_mw=(d_out[0] if one else d_out) if keep_paths else None,
+        synthetic=synthetic,
+    )
+
+
+# ---------------------------------------------------------------------------------------
+# synthetic frequency
+# ---------------------------------------------------------------------------------------
+
+
+def synthetic_frequency(n_steps: int, step_s: float = STEP_S, sigma_hz: float = 0.015,
+                        tau_s: float = 120.0, seed: int = 0, f0_hz: float = 60.0) -> np.ndarray:
+    """Seeded synthetic grid frequency: a stationary Ornstein-Uhlenbeck process.
+
+    ``f[t+1] = f0 + a (f[t] - f0) + sigma sqrt(1 - a^2) eps[t]``, ``a = exp(-step/tau)``,
+    ``eps ~ N(0, 1)``, ``f[0] ~ N(f0, sigma^2)``: the exact discretisation of
+    ``df = -(f - f0)/tau dt + sigma sqrt(2/tau) dW``, whose stationary standard deviation is
+    ``sigma`` and autocorrelation ``exp(-lag/tau)``.
+
+    Defaults (ERCOT-like order of magnitude, *assumed*, not fitted: no measured 1-4 s
+    frequency is in the shared data, see its PROVENANCE.md item 4): ``sigma = 0.015 Hz`` so
+    that about 98 % of samples stay inside ERCOT's +/-0.036 Hz deadband, and ``tau = 120 s``,
+    a correlation time of a couple of minutes (slow load/renewable imbalance corrected by AGC
+    on the minutes scale).
+
+    Parameters
+    ----------
+    n_steps : int
+        Number of samples.
+    step_s : float
+        Sampling step [s].
+    sigma_hz : float
+        Stationary standard deviation [Hz].
+    tau_s : float
+        Correlation time [s].
+    seed : int
+        Seed of :func:`numpy.random.default_rng`.
+    f0_hz : float
+        Mean (nominal) frequency [Hz].
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_steps,)
+        Frequency [Hz]. Label any output made from it as SYNTHETIC.
+    """
+    from scipy.signal import lfilter
+
+    n = int(n_steps)
+    if n < 1 or n != n_steps:
+        raise ValueError(f"n_steps: expected a positive integer, got {n_steps!r}")
+    step = float(as_float_array("step_s", step_s, positive=True))
+    sigma = float(as_float_array("sigma_hz", sigma_hz, nonnegative=True))
+    tau = float(as_float_array("tau_s", tau_s, positive=True))
+    f0 = float(as_float_array("f0_hz", f0_hz, positive=True))
+    a = np.exp(-step / tau)
+    rng = np.random.default_rng(seed)
+    eps = rng.standard_normal(n)
+    drive = sigma * np.sqrt(1.0 - a * a) * eps
+    drive[0] = sigma * eps[0]  # stationary start
+    dev = lfilter([1.0], [1.0, -a], drive)
+    return f0 + dev
