@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["solve_lp", "participation_lp"]
+__all__ = ["solve_lp", "participation_lp", "dispatch_step_lp"]
 
 
 def solve_lp(
@@ -117,3 +117,43 @@ def participation_lp(w_up: float, w_dn: float, capacity_mw: float) -> tuple[floa
         maximize=True,
     )
     return float(x[0]), float(x[1]), obj
+
+
+def dispatch_step_lp(delta_mw: float, x_lo_mw, x_hi_mw) -> tuple[np.ndarray, float]:
+    """Solve the per-step dispatch problem (paper Eq. ``pseudo_optimization``) as an LP.
+
+    ``min |delta - sum(x)|  s.t.  x_lo <= x <= x_hi``, linearised with an auxiliary
+    ``s >= 0``: ``min s`` s.t. ``sum(x) + s >= delta`` and ``sum(x) - s <= delta``.
+    The reference for :func:`gridminer.dispatch.allocate_equitable` / ``allocate_sparse``.
+
+    Parameters
+    ----------
+    delta_mw : float
+        Required change of net dispatch [MW].
+    x_lo_mw, x_hi_mw : (m,) arrays
+        Bounds on the change of each facility's dispatch [MW].
+
+    Returns
+    -------
+    x_mw : (m,) array
+        One optimal allocation [MW] (HiGHS's; not unique with sufficient resources).
+    error_mw : float
+        Optimal ``|delta - sum(x)|`` [MW].
+    """
+    lo = np.asarray(x_lo_mw, dtype=float).reshape(-1)
+    hi = np.asarray(x_hi_mw, dtype=float).reshape(-1)
+    m = lo.size
+    cost = np.zeros(m + 1)
+    cost[m] = 1.0
+    a = np.ones((2, m + 1))
+    a[1, m] = -1.0
+    delta = float(delta_mw)
+    x, obj = solve_lp(
+        cost,
+        np.append(lo, 0.0),
+        np.append(hi, np.inf),
+        a,
+        np.array([delta, -np.inf]),
+        np.array([np.inf, delta]),
+    )
+    return x[:m], obj
