@@ -36,8 +36,8 @@ def make_inputs(n_hours: int, k_scen: int, seed: int = 0):
 def closed_form(pi_up, pi_dn, rho, cap=10.0):
     w_up = P.worth_up(pi_up, rho, -0.16)
     w_dn = P.worth_dn(pi_dn, rho, 0.25)
-    c_up, c_dn = P.optimal_capacity(w_up, w_dn, cap)
-    return w_up, w_dn, c_up, c_dn, P.max_reward(w_up, w_dn, cap)
+    _, c_up, c_dn, r_star = P.decide(w_up, w_dn, cap)
+    return w_up, w_dn, c_up, c_dn, r_star
 
 
 def main(argv=None) -> int:

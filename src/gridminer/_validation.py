@@ -53,12 +53,15 @@ def as_float_array(
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{name}: expected a number or an array of numbers, got {value!r}") from exc
-    nan = np.isnan(arr)
-    if not allow_nan and nan.any():
-        raise ValueError(f"{name}: contains NaN ({int(nan.sum())} of {arr.size} values)")
-    if np.isinf(arr).any():
-        raise ValueError(f"{name}: contains infinite values")
-    ok = ~nan
+    finite = np.isfinite(arr)
+    ok = None  # None: every value is finite (the fast, common case)
+    if not finite.all():
+        nan = np.isnan(arr)
+        if not allow_nan and nan.any():
+            raise ValueError(f"{name}: contains NaN ({int(nan.sum())} of {arr.size} values)")
+        if (~finite & ~nan).any():
+            raise ValueError(f"{name}: contains infinite values")
+        ok = finite
     checks = (
         (positive, lambda a: a > 0, "> 0"),
         (nonnegative, lambda a: a >= 0, ">= 0"),
@@ -68,7 +71,7 @@ def as_float_array(
     )
     for active, test, text in checks:
         if active:
-            bad = ok & ~test(arr)
+            bad = ~test(arr) if ok is None else ok & ~test(arr)
             if bad.any():
                 first = float(arr[bad].flat[0])
                 raise ValueError(

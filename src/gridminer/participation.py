@@ -51,6 +51,7 @@ __all__ = [
     "net_reward_usd",
     "worth_up",
     "worth_dn",
+    "decide",
     "optimal_choice",
     "optimal_capacity",
     "max_reward",
@@ -196,11 +197,56 @@ def worth_dn(pi_dn_usd_per_mw, rho_usd_per_mwh, eps_dn):
     return _wrap(pd_ + rho * (ed - (rho >= 0)), pi_dn_usd_per_mw, rho_usd_per_mwh, eps_dn)
 
 
+def _clean_worths(w_up, w_dn):
+    """Float arrays with NaN (no data) replaced by −inf, so NaN never wins nor blocks."""
+    wu = as_float_array("w_up", w_up, allow_nan=True)
+    wd = as_float_array("w_dn", w_dn, allow_nan=True)
+    # a sum is NaN iff some entry is (infinities were rejected): one cheap pass in the common case
+    if np.isnan(np.sum(wu)):
+        wu = np.where(np.isnan(wu), -np.inf, wu)
+    if np.isnan(np.sum(wd)):
+        wd = np.where(np.isnan(wd), -np.inf, wd)
+    return wu, wd
+
+
+def _decide(wu, wd, cap):
+    up = (wu >= wd) & (wu > 0)
+    dn = (wd > wu) & (wd > 0)
+    code = up.astype(np.int8) + 2 * dn.astype(np.int8)
+    reward = cap * np.maximum(np.maximum(wu, wd), 0.0)
+    return code, cap * up, cap * dn, reward
+
+
+def decide(w_up, w_dn, capacity_mw):
+    """Choice, optimal capacities and R* in one pass (Eqs. optimal_c and max_reward).
+
+    Parameters
+    ----------
+    w_up, w_dn : array_like
+        Expected worths [$/MW]; NaN means "no data" and never wins.
+    capacity_mw : array_like
+        Facility capacity C [MW], ≥ 0.
+
+    Returns
+    -------
+    choice : ndarray of int8
+        0 = neither, 1 = Reg-Up, 2 = Reg-Down (see :data:`CHOICE_LABELS`).
+    c_up_mw, c_dn_mw : ndarray
+        Optimal capacities [MW]; never both positive.
+    reward_usd : ndarray
+        R* = C max(w_up, w_dn, 0) [$], relative to not participating.
+    """
+    wu, wd = _clean_worths(w_up, w_dn)
+    cap = as_float_array("capacity_mw", capacity_mw, nonnegative=True)
+    return _decide(wu, wd, cap)
+
+
 def optimal_choice(w_up, w_dn):
     """Which product to offer (Eq. optimal_c): 1 = Reg-Up, 2 = Reg-Down, 0 = neither.
 
     Reg-Up when ``w_up ≥ w_dn`` and ``w_up > 0``; Reg-Down when ``w_dn > w_up`` and
-    ``w_dn > 0``; otherwise neither. NaN worths (no data) give "neither".
+    ``w_dn > 0``; otherwise neither. NaN worths (no data) never win and never block the
+    other product.
 
     Parameters
     ----------
@@ -212,14 +258,8 @@ def optimal_choice(w_up, w_dn):
     int or ndarray of int8
         Choice codes, see :data:`CHOICE_LABELS`.
     """
-    wu = as_float_array("w_up", w_up, allow_nan=True)
-    wd = as_float_array("w_dn", w_dn, allow_nan=True)
-    up = (wu >= wd) & (wu > 0)
-    dn = (wd > wu) & (wd > 0)
-    # NaN compares False everywhere; a NaN partner must not block the valid side.
-    up |= np.isnan(wd) & (wu > 0)
-    dn |= np.isnan(wu) & (wd > 0)
-    code = np.where(up, CHOICE_REGUP, np.where(dn, CHOICE_REGDN, CHOICE_NEITHER)).astype(np.int8)
+    wu, wd = _clean_worths(w_up, w_dn)
+    code = _decide(wu, wd, 0.0)[0]
     return int(code) if code.ndim == 0 else code
 
 
@@ -238,10 +278,7 @@ def optimal_capacity(w_up, w_dn, capacity_mw):
     c_up_mw, c_dn_mw : float or ndarray
         Never both positive.
     """
-    cap = as_float_array("capacity_mw", capacity_mw, nonnegative=True)
-    code = np.asarray(optimal_choice(w_up, w_dn))
-    cu = np.where(code == CHOICE_REGUP, cap, 0.0)
-    cd = np.where(code == CHOICE_REGDN, cap, 0.0)
+    _, cu, cd, _ = decide(w_up, w_dn, capacity_mw)
     if cu.ndim == 0:
         return float(cu), float(cd)
     return cu, cd
@@ -253,12 +290,8 @@ def max_reward(w_up, w_dn, capacity_mw):
     This is relative to not participating (the ``C max(ρ, 0)`` term is left out).
     NaN worths count as "no opportunity".
     """
-    wu = as_float_array("w_up", w_up, allow_nan=True)
-    wd = as_float_array("w_dn", w_dn, allow_nan=True)
-    cap = as_float_array("capacity_mw", capacity_mw, nonnegative=True)
-    best = np.fmax(np.fmax(wu, wd), 0.0)
-    best = np.where(np.isnan(best), 0.0, best)
-    return _wrap(cap * best, w_up, w_dn)
+    reward = decide(w_up, w_dn, capacity_mw)[3]
+    return _wrap(reward, w_up, w_dn)
 
 
 class Offer:
@@ -282,9 +315,7 @@ class Offer:
     """
 
     def __init__(self, w_up, w_dn, capacity_mw):
-        self.choice = optimal_choice(w_up, w_dn)
-        self.c_up_mw, self.c_dn_mw = optimal_capacity(w_up, w_dn, capacity_mw)
-        self.reward_usd = max_reward(w_up, w_dn, capacity_mw)
+        self.choice, self.c_up_mw, self.c_dn_mw, self.reward_usd = decide(w_up, w_dn, capacity_mw)
 
     def labels(self):
         """Choice labels ("Reg-Up", "Reg-Down", "neither")."""
