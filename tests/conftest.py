@@ -22,3 +22,18 @@ def shared_data() -> Path:
     if not (SHARED_DATA / "PROVENANCE.md").exists():
         pytest.skip(f"real data not found at {SHARED_DATA} (set GRIDMINER_SHARED_DATA)")
     return SHARED_DATA
+
+
+@pytest.fixture(scope="session")
+def real_store(shared_data, tmp_path_factory):
+    """A store built once per test session by importing all of ``../shared/data``.
+
+    Uses the product's own importer (``gridminer.data.import_paths``), so every real-data test
+    exercises the same path a user's ``gridminer data import`` does. Read-only by convention:
+    tests that modify a store build their own.
+    """
+    from gridminer import data
+
+    store = tmp_path_factory.mktemp("real_store")
+    data.import_paths([shared_data], store=store)
+    return store
