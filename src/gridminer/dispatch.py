@@ -565,8 +565,15 @@ class Fleet:
         return float(self.c_dn_mw.sum())
 
 
-def validate_facility_frame(df, source: str = "facility table") -> None:
-    """Check a facility table; ``ValueError`` naming ``source``, the 1-based row and field."""
+def validate_facility_frame(df, source: str = "facility table", where=None) -> None:
+    """Check a facility table (columns :data:`FLEET_COLUMNS`).
+
+    Raises ``ValueError`` ``"<source>, <row>: <field> ..."`` where ``where(i)`` labels the
+    0-based row ``i`` (default ``"row i+1"``): missing columns, empty/duplicate names,
+    non-numeric, non-finite or negative capacities and ramp rates.
+    """
+    if where is None:
+        where = lambda i: f"row {int(i) + 1}"  # noqa: E731
     missing = [c for c in FLEET_COLUMNS if c not in df.columns]
     if missing:
         raise ValueError(
@@ -575,23 +582,23 @@ def validate_facility_frame(df, source: str = "facility table") -> None:
     if len(df) == 0:
         raise ValueError(f"{source}: no facilities (empty table)")
     names = df["name"]
-    for row, n in enumerate(names.tolist(), start=1):
+    for i, n in enumerate(names.tolist()):
         if not isinstance(n, str) or not n.strip():
-            raise ValueError(f"{source}: row {row}: field 'name' is empty or not text ({n!r})")
-    dup = names[names.duplicated()]
-    if len(dup):
-        row = int(np.flatnonzero(names.duplicated().to_numpy())[0]) + 1
-        raise ValueError(f"{source}: row {row}: duplicate facility name {dup.iloc[0]!r}")
+            raise ValueError(f"{source}, {where(i)}: field 'name' is empty or not text ({n!r})")
+    dup = names.duplicated().to_numpy()
+    if dup.any():
+        i = int(np.flatnonzero(dup)[0])
+        raise ValueError(f"{source}, {where(i)}: duplicate facility name {names.iloc[i]!r}")
     import pandas as pd
 
     for col in FLEET_COLUMNS[1:]:
         vals = pd.to_numeric(df[col], errors="coerce").to_numpy(dtype=float)
         raw = df[col].tolist()
-        for row, (v, r) in enumerate(zip(vals, raw), start=1):
+        for i, (v, r) in enumerate(zip(vals, raw)):
             if not np.isfinite(v):
-                raise ValueError(f"{source}: row {row}: field {col!r} must be a finite number, got {r!r}")
+                raise ValueError(f"{source}, {where(i)}: field {col!r} must be a finite number, got {r!r}")
             if v < 0:
-                raise ValueError(f"{source}: row {row}: field {col!r} must be >= 0, got {v!r}")
+                raise ValueError(f"{source}, {where(i)}: field {col!r} must be >= 0, got {float(v)!r}")
 
 
 def default_beta_mw_per_hz(fleet: Fleet, deviation_hz: float = 0.1, steps: int = 5) -> float:

@@ -1,0 +1,334 @@
+"""Real-time dispatch (paper section "Real-Time Dispatch", Eqs. dispatch, x_bounds,
+pseudo_optimization, Propositions 1-3): hand-checked cases, properties, reference LP."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from gridminer.dispatch import (
+    DispatchController,
+    Fleet,
+    allocate,
+    allocate_equitable,
+    allocate_sparse,
+    default_beta_mw_per_hz,
+    jain_index,
+    required_change_mw,
+    simulate,
+    step_bounds,
+    synthetic_frequency,
+)
+from gridminer.reference import dispatch_step_lp
+
+SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+# ----------------------------------------------------------------------------- hand cases
+
+
+def test_required_change_sign_and_deadband():
+    # Delta > 0 when frequency is high (Reg-Down, consume more)
+    f = np.array([60.05, 59.98, 60.0, 59.9])
+    np.testing.assert_allclose(required_change_mw(f, 100.0), [5.0, -2.0, 0.0, -10.0], atol=1e-9)
+    # ERCOT-style window 60 -/+ 0.036 Hz
+    d = required_change_mw(f, 100.0, 60 - 0.036, 60 + 0.036)
+    np.testing.assert_allclose(d, [1.4, 0.0, 0.0, -6.4], atol=1e-9)
+
+
+def test_step_bounds_hand():
+    x_lo, x_hi = step_bounds([2.0, -5.0, 0.0], [5.0, 5.0, 0.0], [3.0, 5.0, 4.0], [-4.0, -4.0, -4.0], [4.0, 4.0, 1.0])
+    np.testing.assert_array_equal(x_lo, [-4.0, 0.0, 0.0])  # -c_up - d = -7 -> ramp -4; at -c_up -> 0
+    np.testing.assert_array_equal(x_hi, [1.0, 4.0, 1.0])  # c_dn - d = 1; ramp 4; ramp 1
+    assert not np.signbit(x_lo[1:]).any()
+
+
+def test_equitable_hand():
+    np.testing.assert_allclose(allocate_equitable(2.0, [-1.0, -1.0], [1.0, 3.0]), [0.5, 1.5])
+    np.testing.assert_allclose(allocate_equitable(-1.0, [-1.0, -3.0], [1.0, 3.0]), [-0.25, -0.75])
+    # saturated both ways: all at the bound
+    np.testing.assert_array_equal(allocate_equitable(10.0, [-1.0, -3.0], [1.0, 3.0]), [1.0, 3.0])
+    np.testing.assert_array_equal(allocate_equitable(-10.0, [-1.0, -3.0], [1.0, 3.0]), [-1.0, -3.0])
+    np.testing.assert_array_equal(allocate_equitable(0.0, [-1.0, -3.0], [1.0, 3.0]), [0.0, 0.0])
+    # no headroom in the needed direction
+    np.testing.assert_array_equal(allocate_equitable(1.0, [-1.0, -3.0], [0.0, 0.0]), [0.0, 0.0])
+
+
+def test_sparse_hand_with_ties():
+    lo = np.array([-3.0, -3.0, -1.0, 0.0])
+    hi = np.array([2.0, 5.0, 5.0, 1.0])
+    # order by x_hi desc: 1 (5), 2 (5, tie -> lower index first), 0 (2), 3 (1)
+    np.testing.assert_array_equal(allocate_sparse(7.0, lo, hi), [0.0, 5.0, 2.0, 0.0])
+    np.testing.assert_array_equal(allocate_sparse(4.0, lo, hi), [0.0, 4.0, 0.0, 0.0])
+    np.testing.assert_array_equal(allocate_sparse(11.0, lo, hi), [1.0, 5.0, 5.0, 0.0])
+    np.testing.assert_array_equal(allocate_sparse(10.0, lo, hi), [0.0, 5.0, 5.0, 0.0])
+    np.testing.assert_array_equal(allocate_sparse(13.0, lo, hi), [2.0, 5.0, 5.0, 1.0])
+    np.testing.assert_array_equal(allocate_sparse(99.0, lo, hi), hi)
+    # Reg-Up: most negative first, tie 0 vs 1 -> 0 first
+    np.testing.assert_array_equal(allocate_sparse(-3.0, lo, hi), [-3.0, 0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(allocate_sparse(-4.0, lo, hi), [-3.0, -1.0, 0.0, 0.0])
+    np.testing.assert_array_equal(allocate_sparse(-6.5, lo, hi), [-3.0, -3.0, -0.5, 0.0])
+    np.testing.assert_array_equal(allocate_sparse(-9.0, lo, hi), lo)
+    # all equal: deterministic, lowest indices first
+    np.testing.assert_array_equal(allocate_sparse(2.5, -np.ones(4), np.ones(4)), [1.0, 1.0, 0.5, 0.0])
+
+
+def test_allocate_broadcasts_over_leading_axes():
+    rng = np.random.default_rng(1)
+    hi = rng.uniform(0, 5, (3, 4, 6))
+    lo = -rng.uniform(0, 5, (3, 4, 6))
+    delta = rng.uniform(-20, 20, (3, 4))
+    for rule in ("equitable", "sparse"):
+        x = allocate(delta, lo, hi, rule)
+        assert x.shape == (3, 4, 6)
+        for a in range(3):
+            for b in range(4):
+                np.testing.assert_array_equal(x[a, b], allocate(delta[a, b], lo[a, b], hi[a, b], rule))
+    # shared bounds (m,) with many deltas
+    x = allocate_sparse(delta, lo[0, 0], hi[0, 0])
+    assert x.shape == (3, 4, 6)
+
+
+def test_controller_integrates_until_capacity():
+    fleet = Fleet(["a"], [10.0], [6.0], [0.5], [0.5])  # 2 MW per 4-s step both ways
+    c = DispatchController(fleet, "equitable", beta_mw_per_hz=100.0)
+    ds = []
+    for _ in range(5):
+        x = c.step(60.1)  # asks +10 MW per step, ramp allows 2
+        ds.append(c.d_mw[0])
+        assert x[0] <= 2.0
+    np.testing.assert_allclose(ds, [2.0, 4.0, 6.0, 6.0, 6.0])  # stops at c_dn = 6
+    c.step(59.99)  # asks -1 MW
+    np.testing.assert_allclose(c.d_mw, [5.0])
+    c.reset()
+    np.testing.assert_array_equal(c.d_mw, [0.0])
+
+
+def test_deployment_rates_hand():
+    # one facility, fast ramp: d jumps to +c_dn at step 1 and stays -> eps_dn = 1 exactly
+    fleet = Fleet(["a", "b"], [10.0, 0.0], [10.0, 5.0], [100.0, 1.0], [100.0, 100.0])
+    f = np.full((2, 900), 60.05)
+    f[1] = 59.95  # second hour: low frequency -> Reg-Up only from "a" (b has c_up = 0)
+    r = simulate(f, fleet, "equitable", beta_mw_per_hz=1e4)
+    met = r.metrics()
+    a, b = met["facilities"]["a"], met["facilities"]["b"]
+    assert a["energy_dn_mwh"] == pytest.approx(10.0)
+    assert a["energy_up_mwh"] == pytest.approx(-10.0)
+    assert a["deployment_rate_dn"] == pytest.approx(0.5)  # 10 MWh / (10 MW * 2 h)
+    assert a["deployment_rate_up"] == pytest.approx(-0.5)
+    assert b["deployment_rate_up"] == 0.0 and b["deployment_rate_dn"] == pytest.approx(0.5)
+    up, dn = r.deployment_rates()
+    np.testing.assert_allclose(dn, [[1.0, 1.0], [0.0, 0.0]])
+    np.testing.assert_allclose(up, [[0.0, 0.0], [-1.0, 0.0]])
+    # everything saturated after the first step of each hour
+    assert met["share_saturated"] > 0.99
+    assert met["time_saturated_h"] == pytest.approx(2.0, abs=2 * 4 / 3600)
+    assert met["facilities_moved_max"] == 2
+    # wear: a moves +10 once, then -10 once (episode 2 starts at 0): 20 MW; b 5 MW
+    assert a["movement_mw"] == pytest.approx(20.0) and b["movement_mw"] == pytest.approx(5.0)
+
+
+def test_jain_index():
+    assert jain_index([1, 1, 1]) == pytest.approx(1.0)
+    assert jain_index([1, 0]) == pytest.approx(0.5)
+    assert jain_index([3, 1]) == pytest.approx(16 / 20)
+    assert jain_index([0, 0]) == 1.0
+
+
+def test_default_beta():
+    fleet = Fleet(["a", "b"], [40.0, 60.0], [10.0, 20.0], [1.0, 1.0], [1.0, 1.0])
+    # max(100, 30) MW over 0.1 Hz x 5 steps
+    assert default_beta_mw_per_hz(fleet) == pytest.approx(200.0)
+
+
+def test_synthetic_frequency_statistics_and_seed():
+    f = synthetic_frequency(200_000, sigma_hz=0.015, tau_s=120.0, seed=3)
+    assert f.shape == (200_000,)
+    assert abs(f.mean() - 60.0) < 0.002
+    assert f.std() == pytest.approx(0.015, rel=0.05)
+    dev = f - f.mean()
+    lag = 30  # 120 s at 4 s: autocorrelation exp(-1)
+    rho = np.dot(dev[:-lag], dev[lag:]) / np.dot(dev, dev)
+    assert rho == pytest.approx(np.exp(-1.0), abs=0.05)
+    np.testing.assert_array_equal(f[:100], synthetic_frequency(100, seed=3))
+    assert not np.array_equal(f[:100], synthetic_frequency(100, seed=4))
+
+
+def test_simulate_one_dimensional_and_batch_agree():
+    fleet = _fleet(np.random.default_rng(5), 7)
+    f = synthetic_frequency(3 * 900, seed=1).reshape(3, 900)
+    rb = simulate(f, fleet, "sparse")
+    for e in range(3):
+        r1 = simulate(f[e], fleet, "sparse")
+        np.testing.assert_array_equal(r1.x_mw, rb.x_mw[e])
+        np.testing.assert_array_equal(r1.d_mw, rb.d_mw[e])
+    # metrics only (no paths) give the same numbers
+    rn = simulate(f, fleet, "sparse", keep_paths=False)
+    assert rn.x_mw is None and rn.metrics() == rb.metrics()
+
+
+@pytest.mark.parametrize("rule", ["equitable", "sparse"])
+def test_controller_is_the_batch_path(rule):
+    """The closed-loop hook gives bit-identical results to the batch engine."""
+    fleet = _fleet(np.random.default_rng(2), 9)
+    f = synthetic_frequency(2 * 900, seed=2, sigma_hz=0.03).reshape(2, 900)
+    r = simulate(f, fleet, rule, beta_mw_per_hz=300.0)
+    c = DispatchController(fleet, rule, beta_mw_per_hz=300.0)
+    for e in range(2):
+        c.reset()
+        for t in range(900):
+            x = c.step(f[e, t])
+            assert np.array_equal(x, r.x_mw[e, t])
+            assert np.array_equal(c.d_mw, r.d_mw[e, t])
+
+
+# ----------------------------------------------------------------------------- bad input
+
+
+def test_bad_inputs():
+    with pytest.raises(ValueError, match="c_up_mw"):
+        Fleet(["a"], [-1.0], [1.0], [1.0], [1.0])
+    with pytest.raises(ValueError, match="duplicate"):
+        Fleet(["a", "a"], [1.0, 1.0], [1.0, 1.0], [1.0, 1.0], [1.0, 1.0])
+    with pytest.raises(ValueError, match="expected 2 values"):
+        Fleet(["a", "b"], [1.0, 1.0, 1.0], [1.0, 1.0], [1.0, 1.0], [1.0, 1.0])
+    with pytest.raises(ValueError, match="x_lo_mw"):
+        allocate_equitable(1.0, [0.5, -1.0], [1.0, 1.0])
+    with pytest.raises(ValueError, match="x_hi_mw"):
+        allocate_sparse(1.0, [-1.0, -1.0], [1.0, -0.1])
+    with pytest.raises(ValueError, match="delta_mw"):
+        allocate_sparse([1.0, 2.0, 3.0], [[-1.0, -1.0]] * 2, [[1.0, 1.0]] * 2)
+    with pytest.raises(ValueError, match="method"):
+        allocate(1.0, [-1.0], [1.0], "greedy")
+    with pytest.raises(ValueError, match="f_lo_hz"):
+        required_change_mw(60.0, 1.0, 60.1, 60.0)
+    with pytest.raises(ValueError, match="frequency_hz.*NaN"):
+        required_change_mw([60.0, np.nan], 1.0)
+    with pytest.raises(ValueError, match="beta"):
+        required_change_mw(60.0, -1.0)
+    with pytest.raises(ValueError, match="d_mw"):
+        step_bounds([5.0], [1.0], [1.0], [-1.0], [1.0])
+    fleet = Fleet(["a"], [1.0], [1.0], [1.0], [1.0])
+    with pytest.raises(ValueError, match="d0_mw.*'a'"):
+        DispatchController(fleet, d0_mw=[2.0])
+    with pytest.raises(ValueError, match=r"\(T,\) or \(episodes, T\)"):
+        simulate(np.full((2, 2, 2), 60.0), fleet)
+    with pytest.raises(ValueError, match="n_steps"):
+        synthetic_frequency(0)
+
+
+# ----------------------------------------------------------------------------- properties
+
+
+def _fleet(rng, m):
+    c_up = rng.uniform(0, 50, m) * (rng.uniform(size=m) > 0.2)
+    c_dn = rng.uniform(0, 50, m) * (rng.uniform(size=m) > 0.2)
+    return Fleet([f"f{i}" for i in range(m)], c_up, c_dn, rng.uniform(0, 3, m), rng.uniform(0, 3, m))
+
+
+@st.composite
+def step_case(draw):
+    m = draw(st.integers(1, 12))
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    fleet = _fleet(rng, m)
+    if draw(st.booleans()):  # many ties: quantised headroom
+        fleet = Fleet(fleet.name, np.round(fleet.c_up_mw / 10) * 10, np.round(fleet.c_dn_mw / 10) * 10,
+                      np.round(fleet.ramp_up_mw_per_s), np.round(fleet.ramp_dn_mw_per_s))
+    u = rng.uniform(-1, 1, m)
+    d = np.where(u < 0, u * fleet.c_up_mw, u * fleet.c_dn_mw)
+    r_lo, r_hi = fleet.ramp_bounds()
+    x_lo, x_hi = step_bounds(d, fleet.c_up_mw, fleet.c_dn_mw, r_lo, r_hi)
+    kind = draw(st.sampled_from(["random", "zero", "at_hi", "at_lo", "partial"]))
+    if kind == "random":
+        delta = draw(st.floats(-400, 400, allow_nan=False))
+    elif kind == "zero":
+        delta = 0.0
+    elif kind == "at_hi":
+        delta = float(x_hi.sum())
+    elif kind == "at_lo":
+        delta = float(x_lo.sum())
+    else:  # exactly the sum of some facilities' headroom (boundary of the sparse selection)
+        k = draw(st.integers(1, m))
+        delta = float(np.sort(x_hi)[::-1][:k].sum())
+    return fleet, d, x_lo, x_hi, delta
+
+
+def _check_common(x, d, x_lo, x_hi, delta, fleet):
+    assert np.all(x >= x_lo) and np.all(x <= x_hi)
+    nd = d + x
+    slack = 1e-9 * np.maximum(1.0, np.maximum(fleet.c_up_mw, fleet.c_dn_mw))
+    assert np.all(nd <= fleet.c_dn_mw + slack) and np.all(nd >= -fleet.c_up_mw - slack)
+    assert not ((x > 0).any() and (x < 0).any()), "Proposition 1 violated"
+    scale = max(1.0, abs(delta))
+    s_lo, s_hi = x_lo.sum(), x_hi.sum()
+    if s_lo <= delta <= s_hi:
+        assert abs(x.sum() - delta) <= 1e-9 * scale
+    elif delta > s_hi:
+        np.testing.assert_array_equal(x, x_hi)
+    else:
+        np.testing.assert_array_equal(x, x_lo)
+
+
+def _sparse_naive(delta, x_lo, x_hi):
+    """Prop. 3 exactly as written, with a stable sort (ties: lower index first)."""
+    x = np.zeros_like(x_hi)
+    if delta == 0:
+        return x
+    a = x_hi if delta > 0 else -x_lo
+    need = abs(delta)
+    if need >= a.sum():
+        return (x_hi if delta > 0 else x_lo).copy()
+    order = np.argsort(-a, kind="stable")
+    acc = 0.0
+    for i in order:
+        if acc + a[i] >= need:
+            x[i] = need - acc
+            break
+        x[i] = a[i]
+        acc += a[i]
+    return x if delta > 0 else -x
+
+
+@SETTINGS
+@given(step_case())
+def test_property_rules_against_reference(case):
+    fleet, d, x_lo, x_hi, delta = case
+    xe = allocate_equitable(delta, x_lo, x_hi)
+    xs = allocate_sparse(delta, x_lo, x_hi)
+    _check_common(xe, d, x_lo, x_hi, delta, fleet)
+    _check_common(xs, d, x_lo, x_hi, delta, fleet)
+    _, err_lp = dispatch_step_lp(delta, x_lo, x_hi)
+    tol = 1e-7 * max(1.0, abs(delta))
+    assert abs(abs(delta - xe.sum()) - err_lp) <= tol
+    assert abs(abs(delta - xs.sum()) - err_lp) <= tol
+    assert np.count_nonzero(xs) <= np.count_nonzero(xe)
+    # sparse = the paper's algorithm with the documented tie rule
+    np.testing.assert_allclose(xs, _sparse_naive(delta, x_lo, x_hi), rtol=0, atol=1e-9 * max(1.0, abs(delta)))
+    # equitable: one common share of the headroom in the needed direction
+    side = x_hi if delta > 0 else x_lo
+    ok = side != 0
+    if delta != 0 and ok.any():
+        ratio = xe[ok] / side[ok]
+        np.testing.assert_allclose(ratio, ratio[0], rtol=1e-12)
+
+
+@SETTINGS
+@given(st.integers(1, 15), st.integers(0, 2**32 - 1), st.sampled_from(["equitable", "sparse"]))
+def test_property_sequences(m, seed, rule):
+    """Over random Delta sequences: capacities respected, Prop. 1, exact tracking when possible."""
+    rng = np.random.default_rng(seed)
+    fleet = _fleet(rng, m)
+    assume(fleet.total_c_up_mw + fleet.total_c_dn_mw > 0)
+    c = DispatchController(fleet, rule, beta_mw_per_hz=1.0)
+    r_lo, r_hi = fleet.ramp_bounds()
+    deltas = rng.normal(0, 20, 60) + rng.choice([0.0, 100.0, -100.0], 60, p=[0.8, 0.1, 0.1])
+    for delta in deltas:
+        d = c.d_mw.copy()
+        x_lo, x_hi = step_bounds(d, fleet.c_up_mw, fleet.c_dn_mw, r_lo, r_hi)
+        x = c.step_delta(delta)
+        _check_common(x, d, x_lo, x_hi, delta, fleet)
+        assert np.all(c.d_mw <= fleet.c_dn_mw) and np.all(c.d_mw >= -fleet.c_up_mw)
+        np.testing.assert_array_equal(x, allocate(delta, x_lo, x_hi, rule))
