@@ -1,0 +1,177 @@
+"""Readers of the dispatch inputs (gridminer.data.traces): good files and every bad-input error."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from gridminer.data.traces import read_facilities, read_frequency_trace
+from gridminer.dispatch import Fleet
+
+HEADER = "name,c_up_mw,c_dn_mw,ramp_up_mw_per_s,ramp_dn_mw_per_s\n"
+
+
+def _write(tmp_path, name, text):
+    p = tmp_path / name
+    p.write_text(text, encoding="utf-8")
+    return p
+
+
+def _trace_csv(tmp_path, times, freqs, name="f.csv"):
+    lines = ["timestamp,frequency_hz"] + [f"{t},{f}" for t, f in zip(times, freqs)]
+    return _write(tmp_path, name, "\n".join(lines) + "\n")
+
+
+def _iso(seconds, base="2024-07-01T00:00:00Z"):
+    t0 = pd.Timestamp(base)
+    return [(t0 + pd.Timedelta(seconds=s)).strftime("%Y-%m-%dT%H:%M:%S.%fZ") for s in seconds]
+
+
+# ----------------------------------------------------------------------------- facilities
+
+
+def test_read_facilities_csv_and_toml_agree(tmp_path):
+    csv = _write(tmp_path, "fleet.csv", HEADER + "A,10,5,1.5,2\nB, 0 ,20,0,4\n")
+    toml = _write(tmp_path, "fleet.toml", """
+[[facility]]
+name = "A"
+c_up_mw = 10
+c_dn_mw = 5
+ramp_up_mw_per_s = 1.5
+ramp_dn_mw_per_s = 2
+
+[[facility]]
+name = "B"
+c_up_mw = 0.0
+c_dn_mw = 20
+ramp_up_mw_per_s = 0
+ramp_dn_mw_per_s = 4
+""")
+    a, b = read_facilities(csv), read_facilities(toml)
+    pd.testing.assert_frame_equal(a, b)
+    fleet = Fleet.from_frame(a)
+    assert len(fleet) == 2 and list(fleet.name) == ["A", "B"]
+    r_lo, r_hi = fleet.ramp_bounds(4.0)
+    np.testing.assert_array_equal(r_lo, [-6.0, 0.0])
+    np.testing.assert_array_equal(r_hi, [8.0, 16.0])
+
+
+@pytest.mark.parametrize(
+    "body, match",
+    [
+        ("A,10,5,1,1\nB,-3,5,1,1\n", r"fleet.csv, line 3: field 'c_up_mw' must be >= 0"),
+        ("A,10,5,1,1\nB,3,x,1,1\n", r"fleet.csv, line 3: field 'c_dn_mw': expected a number, got 'x'"),
+        ("A,10,5,1,1\nA,3,5,1,1\n", r"fleet.csv, line 3: duplicate facility name 'A'"),
+        ("A,10,5,1,1\n,3,5,1,1\n", r"fleet.csv, line 3: field 'name' is empty"),
+        ("A,10,,1,1\n", r"fleet.csv, line 2: field 'c_dn_mw': empty value"),
+    ],
+)
+def test_read_facilities_bad_rows(tmp_path, body, match):
+    p = _write(tmp_path, "fleet.csv", HEADER + body)
+    with pytest.raises(ValueError, match=match):
+        read_facilities(p)
+
+
+def test_read_facilities_missing_column_and_toml_errors(tmp_path):
+    p = _write(tmp_path, "fleet.csv", "name,c_up_mw,c_dn_mw,ramp_up_mw_per_s\nA,1,1,1\n")
+    with pytest.raises(ValueError, match=r"fleet.csv.*missing column\(s\) \['ramp_dn_mw_per_s'\]"):
+        read_facilities(p)
+    t = _write(tmp_path, "f.toml", '[[facility]]\nname = "A"\nc_up_mw = 1\n')
+    with pytest.raises(ValueError, match=r"f.toml, facility 1: missing key"):
+        read_facilities(t)
+    t = _write(tmp_path, "g.toml", '[[facility]]\nname = "A"\nc_up_mw = 1\nc_dn_mw = -1\n'
+               'ramp_up_mw_per_s = 1\nramp_dn_mw_per_s = 1\n')
+    with pytest.raises(ValueError, match=r"g.toml, facility 1: field 'c_dn_mw' must be >= 0"):
+        read_facilities(t)
+    with pytest.raises(FileNotFoundError, match="nope.csv"):
+        read_facilities(tmp_path / "nope.csv")
+    with pytest.raises(ValueError, match="unsupported file type"):
+        read_facilities(_write(tmp_path, "fleet.xml", "<x/>"))
+
+
+def test_fleet_from_frame_errors_name_source():
+    df = pd.DataFrame({"name": ["a"], "c_up_mw": [1.0], "c_dn_mw": [1.0], "ramp_up_mw_per_s": [1.0]})
+    with pytest.raises(ValueError, match="my table: missing column"):
+        Fleet.from_frame(df, source="my table")
+
+
+# ----------------------------------------------------------------------------- frequency
+
+
+def test_read_trace_resamples_1s_to_4s_means(tmp_path):
+    secs = np.arange(0, 12)  # 1-s samples, 3 bins of 4 s
+    f = 60 + 0.001 * secs
+    p = _trace_csv(tmp_path, _iso(secs), f)
+    s = read_frequency_trace(p)
+    assert s.name == "frequency_hz" and str(s.index.tz) == "UTC"
+    assert list(s.index) == list(pd.to_datetime(_iso([0, 4, 8]), utc=True))
+    np.testing.assert_allclose(s.to_numpy(), [60.0015, 60.0055, 60.0095])
+    assert s.attrs["native_step_s"] == 1.0 and s.attrs["gaps"] == []
+
+
+def test_read_trace_parquet_offsets_and_epoch_seconds(tmp_path):
+    # 2-s samples with a UTC-5 offset; same instants as epoch seconds in parquet
+    t = pd.date_range("2024-07-01 00:00", periods=8, freq="2s", tz="UTC")
+    local = [x.tz_convert("America/Chicago").isoformat() for x in t]
+    f = 60 + np.arange(8) * 0.002
+    a = read_frequency_trace(_trace_csv(tmp_path, local, f))
+    pq = tmp_path / "f.parquet"
+    pd.DataFrame({"timestamp": (t - pd.Timestamp(0, tz="UTC")).total_seconds().to_numpy(), "frequency_hz": f}).to_parquet(pq)
+    b = read_frequency_trace(pq)
+    pd.testing.assert_series_equal(a, b, check_freq=False)
+    assert a.index[0] == pd.Timestamp("2024-07-01 00:00", tz="UTC") and len(a) == 4
+
+
+def test_read_trace_bad_inputs(tmp_path):
+    secs = np.arange(0, 20, 4)
+    good = 60 + np.zeros(secs.size)
+    # NaN sample
+    f = good.copy().astype(object)
+    f[2] = "NaN"
+    with pytest.raises(ValueError, match=r"f.csv, line 4: field 'frequency_hz': missing \(NaN\)"):
+        read_frequency_trace(_trace_csv(tmp_path, _iso(secs), f))
+    # non-monotonic
+    t = _iso(secs)
+    t[3], t[2] = t[2], t[3]
+    with pytest.raises(ValueError, match=r"line 5: field 'timestamp': time stamps must increase strictly"):
+        read_frequency_trace(_trace_csv(tmp_path, t, good))
+    # duplicate time stamp
+    t = _iso([0, 4, 4, 8, 12])
+    with pytest.raises(ValueError, match=r"line 4: .*repeats"):
+        read_frequency_trace(_trace_csv(tmp_path, t, good))
+    # gap longer than a step
+    t = _iso([0, 4, 8, 20, 24])
+    with pytest.raises(ValueError, match=r"line 5: gap of 12 s"):
+        read_frequency_trace(_trace_csv(tmp_path, t, good))
+    # missing column
+    p = _write(tmp_path, "g.csv", "time,frequency_hz\n2024-01-01T00:00:00Z,60\n")
+    with pytest.raises(ValueError, match=r"g.csv.*missing column\(s\) \['timestamp'\]"):
+        read_frequency_trace(p)
+    # mHz deviations instead of Hz
+    with pytest.raises(ValueError, match=r"line 2: .*not a plausible system frequency"):
+        read_frequency_trace(_trace_csv(tmp_path, _iso(secs), np.full(secs.size, 12.0)))
+    # bad time stamp text
+    t = _iso(secs)
+    t[1] = "yesterday"
+    with pytest.raises(ValueError, match=r"line 3: field 'timestamp': not a time stamp"):
+        read_frequency_trace(_trace_csv(tmp_path, t, good))
+    # too coarse
+    with pytest.raises(ValueError, match="sampling step 10 s"):
+        read_frequency_trace(_trace_csv(tmp_path, _iso([0, 10, 20, 30]), good[:4]))
+    with pytest.raises(ValueError, match="gaps"):
+        read_frequency_trace(_trace_csv(tmp_path, _iso(secs), good), gaps="drop")
+
+
+def test_read_trace_gap_policies_are_logged(tmp_path, caplog):
+    t = _iso([0, 4, 8, 20, 24])
+    p = _trace_csv(tmp_path, t, [60.0, 60.0, 60.01, 60.04, 60.0])
+    with caplog.at_level(logging.WARNING, logger="gridminer.data.traces"):
+        s = read_frequency_trace(p, gaps="interpolate")
+    assert "filled 1 gap(s) totalling 12 s" in caplog.text
+    np.testing.assert_allclose(s.to_numpy(), [60.0, 60.0, 60.01, 60.02, 60.03, 60.04, 60.0])
+    h = read_frequency_trace(p, gaps="hold")
+    np.testing.assert_allclose(h.to_numpy(), [60.0, 60.0, 60.01, 60.01, 60.01, 60.04, 60.0])
+    assert h.attrs["gap_policy"] == "hold" and h.attrs["gaps"][0][2] == 12.0
