@@ -332,3 +332,31 @@ def test_property_sequences(m, seed, rule):
         _check_common(x, d, x_lo, x_hi, delta, fleet)
         assert np.all(c.d_mw <= fleet.c_dn_mw) and np.all(c.d_mw >= -fleet.c_up_mw)
         np.testing.assert_array_equal(x, allocate(delta, x_lo, x_hi, rule))
+
+
+def test_series_input_splits_clock_hours_and_chunks_agree(monkeypatch):
+    import pandas as pd
+
+    import gridminer.dispatch as dsp
+
+    fleet = _fleet(np.random.default_rng(8), 5)
+    idx = pd.date_range("2024-07-01 00:30", periods=450 + 900 + 100, freq="4s", tz="UTC")
+    f = pd.Series(synthetic_frequency(idx.size, seed=9, sigma_hz=0.03), index=idx)
+    r = simulate(f, fleet, "sparse")
+    np.testing.assert_array_equal(r.episode_steps, [450, 900, 100])
+    v = f.to_numpy()
+    for a, b, e in [(0, 450, 0), (450, 1350, 1), (1350, 1450, 2)]:
+        part = simulate(v[a:b], fleet, "sparse", beta_mw_per_hz=r.beta_mw_per_hz)
+        np.testing.assert_array_equal(part.d_mw, r.d_mw[a:b])
+        np.testing.assert_allclose(part.energy_dn_mwh[0], r.energy_dn_mwh[e], rtol=1e-12)
+    # deployment rates divide by each episode's own length
+    up, dn = r.deployment_rates()
+    np.testing.assert_allclose(dn[2], r.energy_dn_mwh[2] / np.where(fleet.c_dn_mw > 0, fleet.c_dn_mw, 1)
+                               / (100 * 4 / 3600) * (fleet.c_dn_mw > 0))
+    # chunked execution with progress reports gives identical results
+    monkeypatch.setattr(dsp, "_CHUNK", 5 * 400)
+    calls = []
+    rc = simulate(f, fleet, "sparse", progress=lambda done, total: calls.append((done, total)))
+    assert calls[-1] == (1450, 1450) and len(calls) >= 2
+    np.testing.assert_array_equal(rc.d_mw, r.d_mw)
+    assert rc.metrics() == r.metrics()

@@ -267,51 +267,56 @@ def _step_1d(method, delta, d, c_up, c_dn, r_lo, r_hi, x_lo, x_hi, x, work):  # 
 
 
 @njit(cache=True, nogil=True)
-def _run(method, delta, d0, c_up, c_dn, r_lo, r_hi, keep, x_out, d_out,
+def _run(method, delta, episode, d0, c_up, c_dn, r_lo, r_hi, keep, x_out, d_out,
          sum_x, n_moved, e_up, e_dn, movement, moved_steps, cap_steps):  # pragma: no cover
-    """Advance every episode (rows of ``delta`` (E, T)) from ``d0`` and accumulate metrics.
+    """Advance a flat sequence of steps; the dispatch is reset to ``d0`` where ``episode``
+    (non-decreasing ids, (N,)) changes and at the first step.
 
-    Outputs: ``sum_x`` (E, T) and ``n_moved`` (E, T) per step; ``e_up``/``e_dn`` (E, m) sums
-    of ``min(d, 0)`` / ``max(d, 0)`` over the steps of each episode [MW-steps]; ``movement``
-    (m,) sum of ``|x|``; ``moved_steps`` (m,) steps with ``x != 0``; ``cap_steps`` (m,) steps
-    ending at a capacity limit. ``x_out``/``d_out`` (E, T, m) are filled only when ``keep``.
+    Outputs: ``sum_x`` (N,) and ``n_moved`` (N,) per step; ``e_up``/``e_dn`` (E, m) sums of
+    ``min(d, 0)`` / ``max(d, 0)`` over the steps of each episode [MW-steps]; ``movement`` (m,)
+    sum of ``|x|``; ``moved_steps`` (m,) steps with ``x != 0``; ``cap_steps`` (m,) steps
+    ending at a capacity limit (all accumulated, so a run may be split into chunks at
+    episode boundaries). ``x_out``/``d_out`` (N, m) are filled only when ``keep``.
     """
-    n_ep, n_t = delta.shape
+    n = delta.shape[0]
     m = d0.shape[0]
     d = np.empty(m)
     x = np.empty(m)
     x_lo = np.empty(m)
     x_hi = np.empty(m)
     work = np.empty(m)
-    for e in range(n_ep):
-        for i in range(m):
-            d[i] = d0[i]
-        for t in range(n_t):
-            _step_1d(method, delta[e, t], d, c_up, c_dn, r_lo, r_hi, x_lo, x_hi, x, work)
-            s = 0.0
-            k = 0
+    prev = -1
+    for t in range(n):
+        e = episode[t]
+        if e != prev:
             for i in range(m):
-                xi = x[i]
-                di = d[i]
-                s += xi
-                if xi != 0.0:
-                    k += 1
-                    moved_steps[i] += 1
-                    movement[i] += abs(xi)
-                if di > 0.0:
-                    e_dn[e, i] += di
-                    if di >= c_dn[i]:
-                        cap_steps[i] += 1
-                elif di < 0.0:
-                    e_up[e, i] += di
-                    if di <= -c_up[i]:
-                        cap_steps[i] += 1
-            sum_x[e, t] = s
-            n_moved[e, t] = k
-            if keep:
-                for i in range(m):
-                    x_out[e, t, i] = x[i]
-                    d_out[e, t, i] = d[i]
+                d[i] = d0[i]
+            prev = e
+        _step_1d(method, delta[t], d, c_up, c_dn, r_lo, r_hi, x_lo, x_hi, x, work)
+        s = 0.0
+        k = 0
+        for i in range(m):
+            xi = x[i]
+            di = d[i]
+            s += xi
+            if xi != 0.0:
+                k += 1
+                moved_steps[i] += 1
+                movement[i] += abs(xi)
+            if di > 0.0:
+                e_dn[e, i] += di
+                if di >= c_dn[i]:
+                    cap_steps[i] += 1
+            elif di < 0.0:
+                e_up[e, i] += di
+                if di <= -c_up[i]:
+                    cap_steps[i] += 1
+        sum_x[t] = s
+        n_moved[t] = k
+        if keep:
+            for i in range(m):
+                x_out[t, i] = x[i]
+                d_out[t, i] = d[i]
 
 
 # ---------------------------------------------------------------------------------------
@@ -737,7 +742,8 @@ class DispatchResult:
     *after* each step) add a trailing facility axis, and are ``None`` when paths were not
     kept. ``sum_x_mw`` and ``n_moved`` are always kept. ``energy_up_mwh`` (<= 0) and
     ``energy_dn_mwh`` (>= 0) are per episode and facility, (episodes, m): the dispatch after
-    each step held for one step.
+    each step held for one step. ``episode_steps`` (episodes,) is the length of each episode;
+    ``index`` the time index of a Series input (else ``None``).
     """
 
     fleet: Fleet
@@ -758,6 +764,8 @@ class DispatchResult:
     x_mw: np.ndarray | None = None
     d_mw: np.ndarray | None = None
     synthetic: bool = False
+    episode_steps: np.ndarray | None = None
+    index: object = None
     extra: dict = field(default_factory=dict)
 
     @property
@@ -782,7 +790,7 @@ class DispatchResult:
     def deployment_rates(self) -> tuple[np.ndarray, np.ndarray]:
         """Per episode and facility ``(eps_up <= 0, eps_dn >= 0)`` = energy / (capacity x hours);
         0 where the capacity is 0. Shape (episodes, m)."""
-        ep_hours = self.delta_mw.shape[-1] * self.step_s / 3600.0
+        ep_hours = (self.episode_steps * self.step_s / 3600.0)[:, None]
         with np.errstate(divide="ignore", invalid="ignore"):
             up = np.where(self.fleet.c_up_mw > 0, self.energy_up_mwh / (self.fleet.c_up_mw * ep_hours), 0.0)
             dn = np.where(self.fleet.c_dn_mw > 0, self.energy_dn_mwh / (self.fleet.c_dn_mw * ep_hours), 0.0)
@@ -831,7 +839,7 @@ class DispatchResult:
             "f_lo_hz": self.f_lo_hz,
             "f_hi_hz": self.f_hi_hz,
             "step_s": self.step_s,
-            "episodes": int(self.delta_mw.shape[0]) if self.delta_mw.ndim == 2 else 1,
+            "episodes": int(self.episode_steps.size),
             "steps": self.n_steps,
             "hours": hours,
             "n_facilities": len(f),
@@ -854,18 +862,58 @@ class DispatchResult:
 
 
 _KEEP_LIMIT = 25_000_000  # facility-steps above which paths are not kept by default (~200 MB/array)
+_CHUNK = 20_000_000  # facility-steps per kernel call when reporting progress
+
+
+def _episodes(f, episode_id):
+    """Flat frequency (N,), episode ids (N,) starting at 0, and a reshape target or None."""
+    import pandas as pd
+
+    index = None
+    if isinstance(f, pd.Series):
+        index = f.index
+        values = f.to_numpy(dtype=float)
+        if episode_id is None and isinstance(index, pd.DatetimeIndex):
+            hours = index.floor("h").asi8
+            episode_id = np.concatenate([[0], np.cumsum(np.diff(hours) != 0)])
+    else:
+        values = f
+    arr = as_float_array("frequency_hz", values, positive=True)
+    if arr.ndim not in (1, 2) or arr.size == 0:
+        raise ValueError(f"frequency_hz: expected shape (T,) or (episodes, T), got {arr.shape}")
+    if arr.ndim == 2:
+        if episode_id is not None:
+            raise ValueError("episode_id: only for one-dimensional frequency input")
+        n_ep, n_t = arr.shape
+        ep = np.repeat(np.arange(n_ep, dtype=np.int64), n_t)
+        return arr.reshape(-1), ep, arr.shape, index
+    if episode_id is None:
+        ep = np.zeros(arr.size, dtype=np.int64)
+    else:
+        raw = np.asarray(episode_id)
+        if raw.shape != arr.shape:
+            raise ValueError(f"episode_id: expected shape {arr.shape}, got {raw.shape}")
+        change = np.concatenate([[False], raw[1:] != raw[:-1]])
+        ep = np.cumsum(change).astype(np.int64)
+        if np.unique(raw).size != ep[-1] + 1:
+            raise ValueError("episode_id: each episode must be one contiguous run of steps")
+    return arr, ep, None, index
 
 
 def simulate(frequency_hz, fleet: Fleet, method: str = "equitable", beta_mw_per_hz: float | None = None,
              f_lo_hz: float = 60.0, f_hi_hz: float = 60.0, step_s: float = STEP_S, *,
-             d0_mw=None, keep_paths: bool | None = None, synthetic: bool = False) -> DispatchResult:
+             d0_mw=None, episode_id=None, keep_paths: bool | None = None, synthetic: bool = False,
+             progress=None) -> DispatchResult:
     """Run the dispatch over a frequency trace, many independent episodes at once.
 
     Parameters
     ----------
-    frequency_hz : array_like, shape (T,) or (episodes, T)
-        Frequency [Hz] at each step; each row is an episode (an hour when ``T = 900``), with
-        the dispatch reset to ``d0`` at its start.
+    frequency_hz : array_like (T,) or (episodes, T), or pandas.Series
+        Frequency [Hz] at each step. A 2-D array has one episode per row (an hour when
+        ``T = 900``); a 1-D array is one episode unless ``episode_id`` is given; a Series with
+        a DatetimeIndex (as from :func:`gridminer.data.traces.read_frequency_trace`) is split
+        into clock hours (partial first/last hours allowed). The dispatch is reset to ``d0``
+        at the start of each episode.
     fleet : Fleet
     method : {"equitable", "sparse"}
     beta_mw_per_hz : float, optional
@@ -876,11 +924,16 @@ def simulate(frequency_hz, fleet: Fleet, method: str = "equitable", beta_mw_per_
         Step [s].
     d0_mw : array_like, optional
         Dispatch at each episode start [MW] (default 0).
+    episode_id : array_like (T,), optional
+        Episode label of each step of a 1-D trace (contiguous runs).
     keep_paths : bool, optional
-        Keep ``x`` and ``d`` for every step and facility (memory ``16 * episodes * T * m``
-        bytes). Default: keep when ``episodes * T * m <= 25e6``. Metrics never need them.
+        Keep ``x`` and ``d`` for every step and facility (memory ``16 * steps * m`` bytes).
+        Default: keep when ``steps * m <= 25e6``. Metrics never need them.
     synthetic : bool
         Mark the result (and its metrics) as computed on a synthetic trace.
+    progress : callable, optional
+        ``progress(steps_done, steps_total)``, called after each chunk of about 2e7
+        facility-steps (chunks split at episode boundaries).
 
     Returns
     -------
@@ -889,45 +942,62 @@ def simulate(frequency_hz, fleet: Fleet, method: str = "equitable", beta_mw_per_
     if not isinstance(fleet, Fleet):
         raise ValueError(f"fleet: expected a Fleet, got {type(fleet).__name__}")
     check_choice("method", method, METHODS)
-    f = as_float_array("frequency_hz", frequency_hz, positive=True)
-    if f.ndim not in (1, 2) or f.shape[-1] == 0:
-        raise ValueError(f"frequency_hz: expected shape (T,) or (episodes, T), got {f.shape}")
+    f, ep, shape2, index = _episodes(frequency_hz, episode_id)
     beta = float(default_beta_mw_per_hz(fleet) if beta_mw_per_hz is None
                  else as_float_array("beta_mw_per_hz", beta_mw_per_hz, positive=True))
     f_lo, f_hi = _window(f_lo_hz, f_hi_hz)
     step = float(as_float_array("step_s", step_s, positive=True))
     delta = required_change_mw(f, beta, f_lo, f_hi)
-    delta2 = np.ascontiguousarray(np.atleast_2d(delta))
-    n_ep, n_t = delta2.shape
+    n = f.size
+    n_ep = int(ep[-1]) + 1
     m = len(fleet)
     if keep_paths is None:
-        keep_paths = n_ep * n_t * m <= _KEEP_LIMIT
+        keep_paths = n * m <= _KEEP_LIMIT
     d0 = _check_d0(d0_mw, fleet)
     r_lo, r_hi = fleet.ramp_bounds(step)
-    shape3 = (n_ep, n_t, m) if keep_paths else (1, 1, 1)
-    x_out = np.zeros(shape3)
-    d_out = np.zeros(shape3)
-    sum_x = np.zeros((n_ep, n_t))
-    n_moved = np.zeros((n_ep, n_t), dtype=np.int64)
+    x_out = np.zeros((n, m) if keep_paths else (1, 1))
+    d_out = np.zeros((n, m) if keep_paths else (1, 1))
+    sum_x = np.zeros(n)
+    n_moved = np.zeros(n, dtype=np.int64)
     e_up = np.zeros((n_ep, m))
     e_dn = np.zeros((n_ep, m))
     movement = np.zeros(m)
     moved_steps = np.zeros(m, dtype=np.int64)
     cap_steps = np.zeros(m, dtype=np.int64)
-    _run(_METHOD_CODE[method], delta2, d0, np.ascontiguousarray(fleet.c_up_mw),
-         np.ascontiguousarray(fleet.c_dn_mw), np.ascontiguousarray(r_lo), np.ascontiguousarray(r_hi),
-         bool(keep_paths), x_out, d_out, sum_x, n_moved, e_up, e_dn, movement, moved_steps, cap_steps)
+    args = (np.ascontiguousarray(fleet.c_up_mw), np.ascontiguousarray(fleet.c_dn_mw),
+            np.ascontiguousarray(r_lo), np.ascontiguousarray(r_hi))
+    code = _METHOD_CODE[method]
+    # chunk boundaries at episode starts
+    starts = np.flatnonzero(np.concatenate([[True], ep[1:] != ep[:-1]]))
+    per_chunk = max(1, _CHUNK // max(m, 1))
+    bounds = [0]
+    for s0 in starts[1:]:
+        if s0 - bounds[-1] >= per_chunk:
+            bounds.append(int(s0))
+    bounds.append(n)
+    if progress is None:
+        bounds = [0, n]
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        xs = x_out[a:b] if keep_paths else x_out
+        ds = d_out[a:b] if keep_paths else d_out
+        _run(code, delta[a:b], ep[a:b], d0, *args, bool(keep_paths), xs, ds,
+             sum_x[a:b], n_moved[a:b], e_up, e_dn, movement, moved_steps, cap_steps)
+        if progress is not None:
+            progress(b, n)
     dt_h = step / 3600.0
-    one = f.ndim == 1
+
+    def shaped(arr, extra=()):
+        return arr.reshape(shape2 + extra) if shape2 is not None else arr
+
     return DispatchResult(
         fleet=fleet, method=method, beta_mw_per_hz=beta, f_lo_hz=f_lo, f_hi_hz=f_hi, step_s=step,
-        frequency_hz=f, delta_mw=delta,
-        sum_x_mw=sum_x[0] if one else sum_x, n_moved=n_moved[0] if one else n_moved,
+        frequency_hz=shaped(f), delta_mw=shaped(delta),
+        sum_x_mw=shaped(sum_x), n_moved=shaped(n_moved),
         energy_up_mwh=e_up * dt_h, energy_dn_mwh=e_dn * dt_h,
         movement_mw=movement, moved_steps=moved_steps, at_capacity_steps=cap_steps,
-        x_mw=(x_out[0] if one else x_out) if keep_paths else None,
-        d_mw=(d_out[0] if one else d_out) if keep_paths else None,
-        synthetic=synthetic,
+        x_mw=shaped(x_out, (m,)) if keep_paths else None,
+        d_mw=shaped(d_out, (m,)) if keep_paths else None,
+        synthetic=synthetic, episode_steps=np.bincount(ep, minlength=n_ep), index=index,
     )
 
 
