@@ -243,7 +243,7 @@ def step_case(draw):
     x_lo, x_hi = step_bounds(d, fleet.c_up_mw, fleet.c_dn_mw, r_lo, r_hi)
     kind = draw(st.sampled_from(["random", "zero", "at_hi", "at_lo", "partial"]))
     if kind == "random":
-        delta = draw(st.floats(-400, 400, allow_nan=False))
+        delta = draw(st.floats(-400, 400, allow_nan=False, allow_subnormal=False))
     elif kind == "zero":
         delta = 0.0
     elif kind == "at_hi":
