@@ -1,0 +1,141 @@
+"""Readers for Bitcoin daily series: price, difficulty, hash rate, miners' revenue.
+
+All return a tidy table with ``date`` (UTC midnight, ``datetime64[ns, UTC]``) and one value
+column in the series' unit. Formats (``docs/data_formats.md``):
+
+- price: yfinance's CSV with its three header lines (``Price,Close,High,...`` /
+  ``Ticker,BTC-USD,...`` / ``Date,,,...``), a plain ``date,close`` CSV (any letter case, other
+  columns such as ``Open``/``Adj Close`` ignored), and blockchain.com's ``market-price`` chart;
+- blockchain.com chart exports: ``Date,Mining_Difficulty`` / ``Date,difficulty``,
+  ``Date,HashRate`` / ``Date,hash-rate`` [TH/s], ``Date,Miners_Revenue_USD`` /
+  ``Date,miners-revenue`` [USD/day], and the header-less ``timestamp,value`` CSV the chart API
+  returns (then the series must be named).
+"""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from gridminer.data._common import (
+    DataFormatError,
+    csv_lines,
+    finish,
+    open_source,
+    parse_daily_dates,
+    read_csv_text,
+    sniff_header,
+    to_float,
+)
+
+__all__ = ["read_btc_price", "read_blockchain_chart", "CHART_COLUMNS"]
+
+#: blockchain.com column names (both variants seen in shared/data) -> (series, value column).
+CHART_COLUMNS = {
+    "mining_difficulty": ("btc_difficulty", "difficulty"),
+    "difficulty": ("btc_difficulty", "difficulty"),
+    "hashrate": ("btc_hashrate", "hashrate_th_per_s"),
+    "hash-rate": ("btc_hashrate", "hashrate_th_per_s"),
+    "miners_revenue_usd": ("btc_miners_revenue", "revenue_usd"),
+    "miners-revenue": ("btc_miners_revenue", "revenue_usd"),
+    "market-price": ("btc_price", "price_usd"),
+    "market_price": ("btc_price", "price_usd"),
+}
+#: chart API name of each series (for fetch and header-less files).
+CHART_NAMES = {"btc_difficulty": "difficulty", "btc_hashrate": "hash-rate",
+               "btc_miners_revenue": "miners-revenue", "btc_price": "market-price"}
+
+
+def read_btc_price(src, name: str | None = None) -> pd.DataFrame:
+    """Read a daily BTC-USD close price [USD].
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``date`` (UTC day), ``price_usd`` (that day's close [USD/BTC]).
+    """
+    name, data = open_source(src, name)
+    rows = sniff_header(data, 3)
+    if rows and rows[0][:2] == ["Price", "Close"] and len(rows) > 2 and rows[1][:1] == ["Ticker"]:
+        if rows[2][:1] != ["Date"]:
+            raise DataFormatError(name, f"yfinance CSV: line 3 should start with 'Date', got {rows[2]}", row=3)
+        df = read_csv_text(name, data, skiprows=[1, 2]).rename(columns={"Price": "Date"})
+        where = csv_lines(4)
+    else:
+        df = read_csv_text(name, data)
+        where = csv_lines()
+    cols = {c.lower(): c for c in df.columns}
+    if "date" not in cols or "close" not in cols:
+        if "date" in cols and set(cols) & {"market-price", "market_price"}:
+            return read_blockchain_chart(data, name)
+        raise DataFormatError(name, f"BTC price CSV: header needs 'date' and 'close'; found {list(df.columns)}", row="line 1 (header)")
+    out = pd.DataFrame({
+        "date": parse_daily_dates(name, df[cols["date"]], cols["date"], where),
+        "price_usd": to_float(name, df[cols["close"]].to_numpy(), cols["close"], where),
+    })
+    bad = out["price_usd"] <= 0
+    if bad.any():
+        i = int(bad.to_numpy().nonzero()[0][0])
+        raise DataFormatError(name, f"close price must be > 0 USD, got {out['price_usd'].iloc[i]}", row=where(i))
+    return finish("btc_price", out, name)
+
+
+def read_blockchain_chart(src, name: str | None = None, series: str | None = None) -> pd.DataFrame:
+    """Read a blockchain.com chart export (difficulty, hash rate, miners' revenue, price).
+
+    Parameters
+    ----------
+    src : path, bytes or binary file
+    series : str, optional
+        ``btc_difficulty``, ``btc_hashrate``, ``btc_miners_revenue`` or ``btc_price``;
+        required for the header-less CSV of the chart API, checked against the header otherwise.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``date`` and ``difficulty`` [-] / ``hashrate_th_per_s`` [TH/s] / ``revenue_usd``
+        [USD/day] / ``price_usd`` [USD/BTC]. Note: blockchain.com's daily difficulty is the
+        mean over that day's blocks, so a retarget day shows a blend (see
+        :func:`gridminer.data.btc_difficulty_daily`).
+    """
+    name, data = open_source(src, name)
+    rows = sniff_header(data, 1)
+    header = [c.lower() for c in rows[0]] if rows else []
+    if len(header) == 2 and header[0] == "date" and header[1] in CHART_COLUMNS:
+        found, vcol = CHART_COLUMNS[header[1]]
+        if series is not None and series != found:
+            raise DataFormatError(name, f"file holds {found} (column {rows[0][1]!r}), not {series}", row="line 1 (header)")
+        df = read_csv_text(name, data)
+        where = csv_lines()
+        dates, values = df.iloc[:, 0], df.iloc[:, 1]
+    else:
+        if series is None or series not in CHART_NAMES:
+            raise DataFormatError(name, f"blockchain.com chart CSV: header {rows[0] if rows else []} is not Date,<series>; "
+                                  "name the series for a header-less file", row="line 1 (header)")
+        found = series
+        vcol = CHART_COLUMNS[CHART_NAMES[series]][1]
+        df = read_csv_text(name, data, header=None)
+        if df.shape[1] != 2:
+            raise DataFormatError(name, f"expected 2 columns (timestamp,value), found {df.shape[1]}", row=1)
+        where = csv_lines(1)
+        dates, values = df.iloc[:, 0], df.iloc[:, 1]
+    v = to_float(name, values.to_numpy(), vcol, where)
+    if (v < 0).any():
+        i = int((v < 0).nonzero()[0][0])
+        raise DataFormatError(name, f"{vcol} must be >= 0, got {v[i]}", row=where(i))
+    out = pd.DataFrame({"date": parse_daily_dates(name, dates, "Date", where), vcol: v})
+    return finish(found, out, name)
+
+
+def detect(name: str, data: bytes) -> str | None:
+    """``"btc_price"`` or ``"blockchain_chart"`` when the CSV header fits, else ``None``."""
+    rows = sniff_header(data, 3)
+    if not rows:
+        return None
+    h = [c.lower() for c in rows[0]]
+    if h[:2] == ["price", "close"] and len(rows) > 1 and rows[1][:1] == ["Ticker"]:
+        return "btc_price"
+    if "date" in h and "close" in h:
+        return "btc_price"
+    if len(h) == 2 and h[0] == "date" and h[1] in CHART_COLUMNS:
+        return "blockchain_chart"
+    return None

@@ -1,0 +1,528 @@
+"""Readers for ERCOT's public market reports (and the derived tidy files built from them).
+
+Each ``read_*`` takes a path, bytes or a binary file object (zip members are read through
+:func:`gridminer.data.import_paths`, which opens ERCOT's zips) and returns a tidy long table in
+the schema of its series (see :data:`gridminer.data._common.SCHEMAS`), with tz-aware UTC
+interval bounds computed by :func:`gridminer.data.timestamps.ercot_interval_utc`. Empty cells
+(ECRS before its 2023-06-10 launch, HB_PAN before 2019-04-06, vendor gaps) are gaps: they give
+no row, they are never filled.
+
+Formats (details and examples in ``docs/data_formats.md``):
+
+=================================  =====================================================
+reader                             formats
+=================================  =====================================================
+:func:`read_dam_as_prices`         NP4-181-ER yearly wide CSV/XLSX (``REGUP `` with its
+                                   trailing space), NP4-188-CD daily long CSV
+:func:`read_dam_spp`               NP4-180-ER yearly XLSX (one sheet per month), the same
+                                   columns as CSV, vendor hourly day-ahead CSV
+:func:`read_rtm_spp`               NP6-785-ER RTM workbook/CSV, vendor 15-min real-time CSV
+:func:`read_as_plan`               NP4-33-CD DAM AS Plan (long CSV)
+:func:`read_as_procured`           DAM AS procured quantities (long CSV, documented form)
+:func:`read_regulation_deployed`   gridminer's documented hourly deployment CSV
+:func:`read_tidy_hourly`           the derived tidy/wide CSVs of shared/data
+=================================  =====================================================
+"""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pandas as pd
+
+from gridminer.data._common import (
+    AS_PRODUCTS,
+    DataFormatError,
+    check_not_empty,
+    csv_lines,
+    finish,
+    open_source,
+    parse_utc_iso,
+    read_csv_text,
+    require_columns,
+    sniff_header,
+    to_float,
+)
+from gridminer.data.timestamps import ercot_interval_utc, local_start_to_ercot
+
+__all__ = [
+    "read_dam_as_prices",
+    "read_dam_spp",
+    "read_rtm_spp",
+    "read_as_plan",
+    "read_as_procured",
+    "read_regulation_deployed",
+    "read_tidy_hourly",
+    "read_xlsx_sheets",
+]
+
+WIDE_TIME = ("Delivery Date", "Hour Ending", "Repeated Hour Flag")
+LONG_TIME = ("DeliveryDate", "HourEnding")
+TIDY_TIME = ("interval_start_utc", "interval_start_local", "delivery_date", "hour_ending", "repeated_hour_flag")
+SPP_LONG = ("Delivery Date", "Hour Ending", "Repeated Hour Flag", "Settlement Point", "Settlement Point Price")
+RTM_LONG = ("Delivery Date", "Delivery Hour", "Delivery Interval", "Repeated Hour Flag",
+            "Settlement Point Name", "Settlement Point Price")
+MONTHS = ("Jan", "Feb", "Mar", "Apr", "May", "Jun", "Jul", "Aug", "Sep", "Oct", "Nov", "Dec")
+DEPLOYED_COLS = ("regup_deployed_mw", "regdn_deployed_mw")
+PROCURED_QTY = ("ProcuredQuantity", "Procured Quantity", "Total Procured", "TotalProcured")
+
+XLSX_MAGIC = b"PK\x03\x04"
+
+
+# ----------------------------------------------------------------------------- XLSX
+def _xlsx_engine() -> str:
+    try:
+        import python_calamine  # noqa: F401  (Rust reader, ~6x faster than openpyxl here)
+
+        return "calamine"
+    except ImportError:  # pragma: no cover - calamine is a dependency; openpyxl still works
+        return "openpyxl"
+
+
+def read_xlsx_sheets(src, name: str | None = None) -> dict[str, pd.DataFrame]:
+    """Every sheet of a workbook as a DataFrame of strings/numbers (first row = header).
+
+    Raises
+    ------
+    DataFormatError
+        If the bytes are not a readable workbook.
+    """
+    name, data = open_source(src, name)
+    check_not_empty(name, data)
+    try:
+        sheets = pd.read_excel(io.BytesIO(data), sheet_name=None, header=None, dtype=object, engine=_xlsx_engine())
+    except Exception as exc:  # engines raise many types for corrupt files
+        raise DataFormatError(name, f"not a readable XLSX workbook ({type(exc).__name__}: {exc})") from exc
+    out = {}
+    for sheet, raw in sheets.items():
+        if raw.shape[0] == 0:
+            out[sheet] = pd.DataFrame()
+            continue
+        df = raw.iloc[1:].reset_index(drop=True)
+        df.columns = [str(c).strip() for c in raw.iloc[0]]
+        out[sheet] = df.dropna(how="all")
+    return out
+
+
+def _sheet_where(sheet: str):
+    return lambda i: f"sheet {sheet!r} row {int(i) + 2}"
+
+
+def _each_sheet(name: str, sheets: dict[str, pd.DataFrame], header: tuple[str, ...], what: str,
+                expected_names=None) -> list[tuple[str, pd.DataFrame]]:
+    """Check every sheet has the report's header (and an expected name); skip blank sheets."""
+    keep = []
+    for sheet, df in sheets.items():
+        if df.shape[0] == 0 and df.shape[1] == 0:
+            continue
+        if expected_names is not None and sheet not in expected_names:
+            raise DataFormatError(
+                name, f"unexpected sheet {sheet!r} in a {what} workbook; expected sheets named "
+                f"{', '.join(expected_names)} with header {list(header)}", row=f"sheet {sheet!r}",
+            )
+        missing = [c for c in header if c not in df.columns]
+        if missing:
+            raise DataFormatError(
+                name, f"unexpected sheet {sheet!r} in a {what} workbook: header lacks {missing}; found {list(df.columns)}",
+                row=f"sheet {sheet!r} row 1",
+            )
+        if len(df):
+            keep.append((sheet, df))
+    if not keep:
+        raise DataFormatError(name, f"{what} workbook has no data rows")
+    return keep
+
+
+# ----------------------------------------------------------------------------- parsers
+def _intervals_by_group(name: str, group, dates, hours, flags, where, *, intervals=None, minutes: int = 60):
+    """UTC interval bounds for long tables (one row per product/point and interval).
+
+    Time stamps are computed once per distinct (date, hour[, interval], flag) through
+    :func:`ercot_interval_utc` and mapped back; a (group, interval) seen twice is re-run through
+    that function for the group alone so that the error message is the canonical one.
+    """
+    n = len(dates)
+    cols = {"d": pd.Series(np.asarray(dates, dtype=object)).astype(str).str.strip(),
+            "h": pd.Series(np.asarray(hours, dtype=object)).astype(str).str.strip(),
+            "f": (pd.Series(np.asarray(flags, dtype=object)).fillna("").astype(str).str.strip().str.upper()
+                  if flags is not None else pd.Series([""] * n, dtype=object))}
+    if intervals is not None:
+        cols["k"] = pd.Series(np.asarray(intervals, dtype=object)).astype(str).str.strip()
+    key = pd.DataFrame(cols)
+    full = key.assign(g=np.asarray(group))
+    dup = full.duplicated(keep="first").to_numpy()
+    if dup.any():
+        g = full["g"].iloc[int(np.flatnonzero(dup)[0])]
+        pos = np.flatnonzero(full["g"].to_numpy() == g)
+        ercot_interval_utc(
+            key["d"].to_numpy()[pos], key["h"].to_numpy()[pos], None if flags is None else key["f"].to_numpy()[pos],
+            interval_number=None if intervals is None else key["k"].to_numpy()[pos], interval_minutes=minutes,
+            source=f"{name} ({g})", where=lambda i: where(pos[i]),
+        )
+        raise DataFormatError(name, f"{g}: an interval appears twice", row=where(int(np.flatnonzero(dup)[0])))
+    codes, uniq = pd.factorize(pd.MultiIndex.from_frame(key))
+    first = np.zeros(len(uniq), dtype=np.int64)
+    first[codes[::-1]] = np.arange(n)[::-1]  # first occurrence of each distinct stamp
+    u = key.iloc[first]
+    s, e = ercot_interval_utc(
+        u["d"].to_numpy(), u["h"].to_numpy(), None if flags is None else u["f"].to_numpy(),
+        interval_number=None if intervals is None else u["k"].to_numpy(), interval_minutes=minutes,
+        source=name, where=lambda i: where(first[i]),
+    )
+    return s[codes], e[codes]
+
+
+def _parse_wide_as(name: str, df: pd.DataFrame, where) -> pd.DataFrame:
+    require_columns(name, df.columns, WIDE_TIME, "NP4-181-ER DAM clearing prices for capacity")
+    products = [c for c in df.columns if c not in WIDE_TIME]
+    unknown = [c for c in products if c.upper() not in AS_PRODUCTS]
+    if unknown or not products:
+        raise DataFormatError(
+            name, f"unexpected column(s) {unknown or '(no product columns)'}; expected products among {list(AS_PRODUCTS)}",
+            row="line 1 (header)" if where(0) == 2 else "header",
+        )
+    start, end = ercot_interval_utc(df["Delivery Date"], df["Hour Ending"], df["Repeated Hour Flag"], source=name, where=where)
+    parts = []
+    for p in products:
+        v = to_float(name, df[p].to_numpy(), p, where)
+        parts.append(pd.DataFrame({"interval_start_utc": start, "interval_end_utc": end, "product": p.upper(), "price_usd_per_mw": v}))
+    return pd.concat(parts, ignore_index=True)
+
+
+def _parse_long(name: str, df: pd.DataFrame, where, value_col: str, out_col: str, what: str,
+                allowed=AS_PRODUCTS, nonnegative=False) -> pd.DataFrame:
+    require_columns(name, df.columns, LONG_TIME + ("AncillaryType", value_col), what)
+    prod = df["AncillaryType"].astype(str).str.strip().str.upper()
+    bad = ~prod.isin(allowed)
+    if bad.any():
+        i = int(np.flatnonzero(bad.to_numpy())[0])
+        raise DataFormatError(name, f"AncillaryType: unknown product {df['AncillaryType'].iloc[i]!r}; expected one of {list(allowed)}", row=where(i))
+    flag = df["DSTFlag"].to_numpy() if "DSTFlag" in df.columns else None
+    start, end = _intervals_by_group(name, prod.to_numpy(), df["DeliveryDate"].to_numpy(), df["HourEnding"].to_numpy(), flag, where)
+    v = to_float(name, df[value_col].to_numpy(), value_col, where)
+    if nonnegative and (v < 0).any():
+        i = int(np.flatnonzero(v < 0)[0])
+        raise DataFormatError(name, f"field {value_col!r}: expected a non-negative quantity [MW], got {v[i]}", row=where(i))
+    return pd.DataFrame({"interval_start_utc": start, "interval_end_utc": end, "product": prod.to_numpy(), out_col: v})
+
+
+def _parse_spp_long(name: str, df: pd.DataFrame, where) -> pd.DataFrame:
+    require_columns(name, df.columns, SPP_LONG, "NP4-180-ER DAM settlement point prices")
+    point = df["Settlement Point"].astype(str).str.strip()
+    start, end = _intervals_by_group(name, point.to_numpy(), df["Delivery Date"].to_numpy(), df["Hour Ending"].to_numpy(),
+                                     df["Repeated Hour Flag"].to_numpy(), where)
+    v = to_float(name, df["Settlement Point Price"].to_numpy(), "Settlement Point Price", where)
+    return pd.DataFrame({"interval_start_utc": start, "interval_end_utc": end,
+                         "settlement_point": point.to_numpy(), "price_usd_per_mwh": v})
+
+
+def _parse_rtm_long(name: str, df: pd.DataFrame, where) -> pd.DataFrame:
+    require_columns(name, df.columns, RTM_LONG, "NP6-785-ER RTM settlement point prices")
+    point = df["Settlement Point Name"].astype(str).str.strip()
+    start, end = _intervals_by_group(name, point.to_numpy(), df["Delivery Date"].to_numpy(), df["Delivery Hour"].to_numpy(),
+                                     df["Repeated Hour Flag"].to_numpy(), where, intervals=df["Delivery Interval"].to_numpy(), minutes=15)
+    v = to_float(name, df["Settlement Point Price"].to_numpy(), "Settlement Point Price", where)
+    return pd.DataFrame({"interval_start_utc": start, "interval_end_utc": end,
+                         "settlement_point": point.to_numpy(), "price_usd_per_mwh": v})
+
+
+def _parse_vendor(name: str, df: pd.DataFrame, value_col: str, minutes: int) -> pd.DataFrame:
+    where = csv_lines()
+    require_columns(name, df.columns, ("Date and Time", "Geo", value_col), "vendor settlement-point price export")
+    point = df["Geo"].astype(str).str.strip()
+    dates, he, k = local_start_to_ercot(df["Date and Time"], interval_minutes=minutes, source=name, where=where)
+    st, _ = _intervals_by_group(name, point.to_numpy(), dates, he, None, where,
+                                intervals=k if minutes < 60 else None, minutes=minutes)
+    v = to_float(name, df[value_col].to_numpy(), value_col, where)
+    return pd.DataFrame({"interval_start_utc": st, "interval_end_utc": st + pd.Timedelta(minutes=minutes),
+                         "settlement_point": point.to_numpy(), "price_usd_per_mwh": v})
+
+
+# ----------------------------------------------------------------------------- public readers
+def read_dam_as_prices(src, name: str | None = None) -> pd.DataFrame:
+    """Read ERCOT DAM ancillary-service clearing prices (MCPC) [$/MW per hour].
+
+    Accepts the NP4-181-ER yearly wide report (CSV or XLSX: ``Delivery Date, Hour Ending,
+    Repeated Hour Flag, REGDN, REGUP , RRS, NSPIN[, ECRS]``; header names are stripped, so
+    ERCOT's ``"REGUP "`` is ``REGUP``) and the NP4-188-CD daily long report (``DeliveryDate,
+    HourEnding, AncillaryType, MCPC, DSTFlag``).
+
+    Parameters
+    ----------
+    src : path, bytes or binary file
+    name : str, optional
+        Name used in error messages (default: the path).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``interval_start_utc``, ``interval_end_utc`` (``datetime64[ns, UTC]``), ``product``
+        (REGUP, REGDN, RRS, NSPIN, ECRS), ``price_usd_per_mw`` [$/MW]. Empty cells give no row.
+    """
+    name, data = open_source(src, name)
+    if data[:4] == XLSX_MAGIC:
+        sheets = _each_sheet(name, read_xlsx_sheets(data, name), WIDE_TIME, "NP4-181-ER")
+        df = pd.concat([_parse_wide_as(name, d, _sheet_where(s)) for s, d in sheets], ignore_index=True)
+        return finish("ercot_as_prices", df, name)
+    df = read_csv_text(name, data)
+    if "AncillaryType" in df.columns:
+        out = _parse_long(name, df, csv_lines(), "MCPC", "price_usd_per_mw", "NP4-188-CD DAM clearing prices for capacity")
+    else:
+        out = _parse_wide_as(name, df, csv_lines())
+    return finish("ercot_as_prices", out, name)
+
+
+def read_dam_spp(src, name: str | None = None) -> pd.DataFrame:
+    """Read ERCOT DAM hub and load-zone settlement point prices [$/MWh].
+
+    Accepts the NP4-180-ER yearly workbook (one sheet per month, ``Jan``..``Dec``, columns
+    ``Delivery Date, Hour Ending, Repeated Hour Flag, Settlement Point, Settlement Point
+    Price``), the same columns as CSV, and the vendor hourly export (``Date and Time, Geo,
+    Day-Ahead Price in US Dollars``; local hour-beginning time stamps).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``interval_start_utc``, ``interval_end_utc``, ``settlement_point``,
+        ``price_usd_per_mwh`` [$/MWh].
+
+    Raises
+    ------
+    DataFormatError
+        Also for a workbook sheet not named as a month or without the report's header.
+    """
+    name, data = open_source(src, name)
+    if data[:4] == XLSX_MAGIC:
+        sheets = _each_sheet(name, read_xlsx_sheets(data, name), SPP_LONG, "NP4-180-ER", expected_names=MONTHS)
+        df = pd.concat([_parse_spp_long(name, d, _sheet_where(s)) for s, d in sheets], ignore_index=True)
+        return finish("ercot_dam_spp", df, name)
+    df = read_csv_text(name, data)
+    if "Geo" in df.columns:
+        out = _parse_vendor(name, df, "Day-Ahead Price in US Dollars", 60)
+    else:
+        out = _parse_spp_long(name, df, csv_lines())
+    return finish("ercot_dam_spp", out, name)
+
+
+def read_rtm_spp(src, name: str | None = None) -> pd.DataFrame:
+    """Read ERCOT real-time (15-min) settlement point prices [$/MWh].
+
+    Accepts ERCOT's NP6-785-ER report (XLSX or CSV: ``Delivery Date, Delivery Hour, Delivery
+    Interval, Repeated Hour Flag, Settlement Point Name, Settlement Point Type, Settlement
+    Point Price``) and the vendor export ``Date and Time, Geo, Real-Time Pricee in US
+    Dollars`` (sic; local 15-min interval starts, which cannot mark the repeated fall-back
+    hour - such a file spanning a fall-back night raises).
+    """
+    name, data = open_source(src, name)
+    if data[:4] == XLSX_MAGIC:
+        sheets = _each_sheet(name, read_xlsx_sheets(data, name), RTM_LONG, "NP6-785-ER")
+        df = pd.concat([_parse_rtm_long(name, d, _sheet_where(s)) for s, d in sheets], ignore_index=True)
+        return finish("ercot_rtm_spp", df, name)
+    df = read_csv_text(name, data)
+    if "Geo" in df.columns:
+        col = next((c for c in df.columns if c.startswith("Real-Time Price")), "Real-Time Pricee in US Dollars")
+        out = _parse_vendor(name, df, col, 15)
+    else:
+        out = _parse_rtm_long(name, df, csv_lines())
+    return finish("ercot_rtm_spp", out, name)
+
+
+def read_as_plan(src, name: str | None = None) -> pd.DataFrame:
+    """Read ERCOT's DAM Ancillary Service Plan NP4-33-CD (hourly requirement per product) [MW].
+
+    Columns ``DeliveryDate, HourEnding, AncillaryType, Quantity[, DSTFlag]``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``interval_start_utc``, ``interval_end_utc``, ``product``, ``quantity_mw`` [MW].
+    """
+    name, data = open_source(src, name)
+    df = read_csv_text(name, data)
+    out = _parse_long(name, df, csv_lines(), "Quantity", "quantity_mw", "NP4-33-CD DAM AS Plan", nonnegative=True)
+    return finish("ercot_as_plan", out, name)
+
+
+def read_as_procured(src, name: str | None = None) -> pd.DataFrame:
+    """Read DAM ancillary-service procured quantities [MW] (documented long CSV).
+
+    Columns ``DeliveryDate, HourEnding, AncillaryType, ProcuredQuantity[, DSTFlag]`` (see
+    ``docs/data_formats.md``; the public record we hold has no ERCOT sample of this report, so
+    the form mirrors NP4-33-CD with the quantity column renamed).
+    """
+    name, data = open_source(src, name)
+    df = read_csv_text(name, data)
+    col = next((c for c in PROCURED_QTY if c in df.columns), PROCURED_QTY[0])
+    out = _parse_long(name, df, csv_lines(), col, "quantity_mw", "DAM AS procured quantities", nonnegative=True)
+    return finish("ercot_as_procured", out, name)
+
+
+def read_regulation_deployed(src, name: str | None = None) -> pd.DataFrame:
+    """Read hourly regulation deployments [MW] in gridminer's documented CSV format.
+
+    ERCOT publishes no regulation deployment series, so QSEs that have their own bring it in
+    this form (``docs/data_formats.md``)::
+
+        delivery_date,hour_ending,repeated_hour_flag,regup_deployed_mw,regdn_deployed_mw
+        2022-11-06,2,N,31.5,12.0
+        2022-11-06,2,Y,28.0,10.25
+
+    ``delivery_date`` is ``YYYY-MM-DD`` or ``MM/DD/YYYY``, ``hour_ending`` 1..24 or
+    ``HH:00`` (Central Prevailing Time), ``repeated_hour_flag`` Y on the second fall-back hour
+    (optional column when the file spans no fall-back night). Instead of these three columns a
+    file may give ``interval_start_utc`` (ISO 8601). Values are the hourly-average deployed
+    MW, non-negative magnitudes (Reg-Down deployment is reported as a positive number); either
+    product column may be absent or empty.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``interval_start_utc``, ``interval_end_utc``, ``product`` (REGUP, REGDN),
+        ``deployed_mw`` [MW, >= 0].
+    """
+    name, data = open_source(src, name)
+    df = read_csv_text(name, data)
+    df.columns = [c.lower() for c in df.columns]
+    where = csv_lines()
+    cols = [c for c in DEPLOYED_COLS if c in df.columns]
+    if not cols:
+        raise DataFormatError(name, f"header lacks {list(DEPLOYED_COLS)} (at least one is required); found {list(df.columns)}", row="line 1 (header)")
+    if "interval_start_utc" in df.columns:
+        start = parse_utc_iso(name, df["interval_start_utc"], "interval_start_utc", where)
+        end = start + pd.Timedelta(hours=1)
+    else:
+        require_columns(name, df.columns, ("delivery_date", "hour_ending"), "regulation deployment CSV")
+        start, end = ercot_interval_utc(df["delivery_date"], df["hour_ending"], df.get("repeated_hour_flag"), source=name, where=where)
+    parts = []
+    for c in cols:
+        v = to_float(name, df[c].to_numpy(), c, where)
+        if (v < 0).any():
+            i = int(np.flatnonzero(v < 0)[0])
+            raise DataFormatError(name, f"field {c!r}: deployed MW must be a non-negative magnitude, got {v[i]}", row=where(i))
+        parts.append(pd.DataFrame({"interval_start_utc": start, "interval_end_utc": end, "product": c.split("_")[0].upper(), "deployed_mw": v}))
+    return finish("ercot_regulation_deployed", pd.concat(parts, ignore_index=True), name)
+
+
+def read_tidy_hourly(src, name: str | None = None, series: str | None = None) -> pd.DataFrame:
+    """Read the **derived** tidy/wide CSVs of shared/data (one column per product or point).
+
+    Columns ``interval_start_utc`` (ISO, Z), ``interval_start_local`` and, for hourly files,
+    ``delivery_date, hour_ending, repeated_hour_flag``; then one value column per AS product
+    (-> ``ercot_as_prices``) or per settlement point (-> ``ercot_dam_spp`` when hourly,
+    ``ercot_rtm_spp`` when sub-hourly, unless ``series`` says otherwise). Where the ERCOT
+    columns are present the UTC stamp is checked against them through
+    :func:`~gridminer.data.timestamps.ercot_interval_utc`; a disagreement raises.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The tidy long table of the series (``attrs['series']`` names it).
+    """
+    name, data = open_source(src, name)
+    df = read_csv_text(name, data)
+    where = csv_lines()
+    require_columns(name, df.columns, ("interval_start_utc",), "tidy hourly CSV")
+    start = parse_utc_iso(name, df["interval_start_utc"], "interval_start_utc", where)
+    if all(c in df.columns for c in TIDY_TIME[2:]):
+        chk, _ = ercot_interval_utc(df["delivery_date"], df["hour_ending"], df["repeated_hour_flag"], source=name, where=where)
+        off = np.asarray(chk != start)
+        if off.any():
+            i = int(np.flatnonzero(off)[0])
+            raise DataFormatError(
+                name, f"interval_start_utc {df['interval_start_utc'].iloc[i]} disagrees with delivery_date/hour_ending/"
+                f"repeated_hour_flag ({df['delivery_date'].iloc[i]} HE{df['hour_ending'].iloc[i]} {df['repeated_hour_flag'].iloc[i]} -> {chk[i]})",
+                row=where(i),
+            )
+    uniq = np.unique(start.asi8)
+    step_ns = int(np.min(np.diff(uniq))) if len(uniq) > 1 else 3_600_000_000_000
+    minutes = step_ns // 60_000_000_000
+    if minutes not in (5, 15, 30, 60):
+        raise DataFormatError(name, f"interval_start_utc: spacing of {minutes} min; expected 15 or 60")
+    values = [c for c in df.columns if c not in TIDY_TIME]
+    if not values:
+        raise DataFormatError(name, "no value columns besides the time stamps", row="line 1 (header)")
+    is_as = all(c.upper() in AS_PRODUCTS for c in values)
+    if series is None:
+        series = "ercot_as_prices" if is_as else ("ercot_dam_spp" if minutes == 60 else "ercot_rtm_spp")
+    end = start + pd.Timedelta(minutes=int(minutes))
+    idcol, vcol = ("product", "price_usd_per_mw") if series == "ercot_as_prices" else ("settlement_point", "price_usd_per_mwh")
+    if series == "ercot_as_prices" and not is_as:
+        bad = [c for c in values if c.upper() not in AS_PRODUCTS]
+        raise DataFormatError(name, f"unexpected column(s) {bad}; expected products among {list(AS_PRODUCTS)}", row="line 1 (header)")
+    parts = [
+        pd.DataFrame({"interval_start_utc": start, "interval_end_utc": end, idcol: c.upper() if is_as else c,
+                      vcol: to_float(name, df[c].to_numpy(), c, where)})
+        for c in values
+    ]
+    return finish(series, pd.concat(parts, ignore_index=True), name)
+
+
+# ----------------------------------------------------------------------------- detection
+def _detect_csv(rows: list[list[str]]) -> str | None:
+    """Which ERCOT reader fits a CSV whose first rows are ``rows`` (``None``: not ERCOT)."""
+    if not rows:
+        return None
+    h = set(rows[0])
+    if "interval_start_utc" in h:
+        if h & set(DEPLOYED_COLS) or {c.lower() for c in h} & set(DEPLOYED_COLS):
+            return "regulation_deployed"
+        return "tidy"
+    if {c.lower() for c in h} & set(DEPLOYED_COLS):
+        return "regulation_deployed"
+    if set(LONG_TIME + ("AncillaryType",)) <= h:
+        if "MCPC" in h:
+            return "as_prices"
+        if "Quantity" in h:
+            return "as_plan"
+        if h & set(PROCURED_QTY):
+            return "as_procured"
+        return None
+    if {"Date and Time", "Geo"} <= h:
+        if any(c.startswith("Real-Time Price") for c in h):
+            return "rtm_spp"
+        if any(c.startswith("Day-Ahead Price") for c in h):
+            return "dam_spp"
+        return None
+    if set(RTM_LONG) <= h:
+        return "rtm_spp"
+    if set(SPP_LONG) <= h:
+        return "dam_spp"
+    if set(WIDE_TIME) <= h and (h - set(WIDE_TIME)) and all(c.upper() in AS_PRODUCTS for c in h - set(WIDE_TIME)):
+        return "as_prices"
+    return None
+
+
+def _detect_xlsx(name: str, data: bytes) -> str | None:
+    """Which ERCOT reader fits a workbook, judged from its first sheet's header."""
+    try:
+        from python_calamine import CalamineWorkbook
+
+        wb = CalamineWorkbook.from_filelike(io.BytesIO(data))
+        first = wb.get_sheet_by_index(0).to_python(nrows=1) if wb.sheet_names else []
+        header = {str(c).strip() for c in (first[0] if first else [])}
+    except ImportError:  # pragma: no cover
+        sheets = read_xlsx_sheets(data, name)
+        header = set(next(iter(sheets.values())).columns) if sheets else set()
+    except Exception as exc:
+        raise DataFormatError(name, f"not a readable XLSX workbook ({type(exc).__name__}: {exc})") from exc
+    return _detect_csv([sorted(header)]) if header else None
+
+
+READERS = {
+    "as_prices": read_dam_as_prices,
+    "dam_spp": read_dam_spp,
+    "rtm_spp": read_rtm_spp,
+    "as_plan": read_as_plan,
+    "as_procured": read_as_procured,
+    "regulation_deployed": read_regulation_deployed,
+    "tidy": read_tidy_hourly,
+}
+
+
+def detect(name: str, data: bytes) -> str | None:
+    """Name of the ERCOT reader for these bytes (by content), or ``None``."""
+    if data[:4] == XLSX_MAGIC:
+        return _detect_xlsx(name, data)
+    return _detect_csv(sniff_header(data, 1))
+

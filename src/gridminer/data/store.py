@@ -1,0 +1,300 @@
+"""The local store: one Parquet table per series, queried through DuckDB, written atomically.
+
+Layout of a store folder::
+
+    CURRENT                  name of the live snapshot, replaced atomically (os.replace)
+    snap-000007/             one immutable snapshot
+        manifest.json        every import: source, sha256, size, import time, rows, span
+        ercot_as_prices.parquet, btc_price.parquet, ...
+    .lock                    filelock held by an importer
+
+An import parses every new file first (nothing is touched if one is bad), then writes a new
+snapshot folder (unchanged tables are hard-linked from the previous one) and finally swaps
+``CURRENT``. A process killed at any point leaves the previous snapshot live; its half-written
+folder is removed by the next import. Importers take ``.lock`` (:mod:`filelock`), so two at
+once run one after the other, each on top of the other's result.
+
+Rules
+-----
+- **Same file again** (same sha256, also as a zip member): a no-op, reported as such.
+- **Overlap** (the same interval and product/point from two files): the file imported
+  *later* wins - later in time across imports, later in argument order within one import
+  (folders in sorted path order). ERCOT re-posts corrected reports, so the later copy is taken
+  to be the correction. Every overlap is counted and reported, with the number of values
+  that changed.
+- **Gaps** are never filled: a missing value is a missing row, and ``status`` counts it.
+
+Where the store lives: ``store=`` argument / ``--store DIR``, else ``$GRIDMINER_STORE``, else
+``platformdirs.user_cache_dir("gridminer")/store``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+import uuid
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from gridminer.data._common import FREQUENCIES, NS_UTC, SCHEMAS, SERIES_KEYS
+
+__all__ = ["store_path", "Store", "ImportReport", "SeriesChange"]
+
+ENV_VAR = "GRIDMINER_STORE"
+_KEEP_SNAPSHOTS = 2
+
+
+def store_path(store=None) -> Path:
+    """Resolve the store folder: argument, then ``$GRIDMINER_STORE``, then the user cache dir."""
+    if store is not None:
+        return Path(os.fspath(store)).expanduser()
+    env = os.environ.get(ENV_VAR)
+    if env:
+        return Path(env).expanduser()
+    import platformdirs
+
+    return Path(platformdirs.user_cache_dir("gridminer")) / "store"
+
+
+@dataclass
+class SeriesChange:
+    """What one import did to one series."""
+
+    series: str
+    rows_added: int = 0
+    rows_replaced: int = 0  # overlapping rows taken from the later file
+    values_changed: int = 0  # ... of which the value differed
+    rows_total: int = 0
+    first: str | None = None
+    last: str | None = None
+
+
+@dataclass
+class ImportReport:
+    """Result of :func:`gridminer.data.import_paths`."""
+
+    store: str
+    imported: list[dict] = field(default_factory=list)  # per file: name, series, rows, first, last
+    unchanged: list[str] = field(default_factory=list)  # same sha256 already in the store
+    skipped: list[str] = field(default_factory=list)  # not a market-data format (in folders)
+    series: dict[str, SeriesChange] = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["series"] = {k: asdict(v) for k, v in self.series.items()}
+        return d
+
+
+def _iso(ts) -> str | None:
+    return None if ts is None or pd.isna(ts) else pd.Timestamp(ts).isoformat()
+
+
+class Store:
+    """A store folder. Cheap to construct; reads always see one consistent snapshot."""
+
+    def __init__(self, store=None):
+        self.root = store_path(store)
+
+    # -- reading -----------------------------------------------------------------------
+    def _current(self) -> Path | None:
+        try:
+            name = (self.root / "CURRENT").read_text().strip()
+        except FileNotFoundError:
+            return None
+        snap = self.root / name
+        return snap if snap.is_dir() else None
+
+    def manifest(self) -> dict:
+        snap = self._current()
+        if snap is None:
+            return {"imports": [], "next_id": 1}
+        return json.loads((snap / "manifest.json").read_text())
+
+    def series_names(self) -> list[str]:
+        snap = self._current()
+        return [] if snap is None else sorted(p.stem for p in snap.glob("*.parquet"))
+
+    def table_path(self, series: str) -> Path | None:
+        snap = self._current()
+        p = None if snap is None else snap / f"{series}.parquet"
+        return p if p is not None and p.exists() else None
+
+    def read(self, series: str, start=None, end=None, *, with_source: bool = False) -> pd.DataFrame:
+        """Rows of ``series`` with time in ``[start, end)``, sorted by time then id (DuckDB scan)."""
+        import duckdb
+
+        path = self.table_path(series)
+        if path is None:
+            raise LookupError(series)
+        cols = list(SCHEMAS[series]) + (["source_id"] if with_source else [])
+        tcol = cols[0]
+        where, params = [], []
+        if start is not None:
+            where.append(f"{tcol} >= ?")
+            params.append(start.to_pydatetime())
+        if end is not None:
+            where.append(f"{tcol} < ?")
+            params.append(end.to_pydatetime())
+        sql = (f"SELECT {', '.join(cols)} FROM read_parquet(?)" + (f" WHERE {' AND '.join(where)}" if where else "")
+               + f" ORDER BY {', '.join(SERIES_KEYS[series])}")
+        con = duckdb.connect()
+        try:
+            con.execute("SET TimeZone='UTC'")
+            rel = con.sql(sql, params=[str(path), *params])
+            tbl = rel.to_arrow_table() if hasattr(rel, "to_arrow_table") else rel.arrow()
+        finally:
+            con.close()
+        df = tbl.to_pandas()
+        for c in df.columns:
+            if c.endswith("_utc") or c == "date":
+                df[c] = df[c].astype(NS_UTC)
+        df.attrs["series"] = series
+        return df
+
+    def _read_all(self, series: str) -> pd.DataFrame | None:
+        path = self.table_path(series)
+        if path is None:
+            return None
+        import pyarrow.parquet as pq
+
+        df = pq.read_table(path).to_pandas()
+        for c in df.columns:
+            if c.endswith("_utc") or c == "date":
+                df[c] = df[c].astype(NS_UTC)
+        return df
+
+    # -- writing -----------------------------------------------------------------------
+    def lock(self, timeout: float = 600):
+        from filelock import FileLock
+
+        self.root.mkdir(parents=True, exist_ok=True)
+        return FileLock(str(self.root / ".lock"), timeout=timeout)
+
+    def _cleanup(self, keep: Path | None) -> None:
+        """Remove half-written snapshot folders and all but the newest complete snapshots."""
+        snaps = sorted(p for p in self.root.glob("snap-*") if p.is_dir())
+        for p in snaps:
+            if ".tmp" in p.name:
+                shutil.rmtree(p, ignore_errors=True)
+        done = [p for p in snaps if ".tmp" not in p.name and p != keep]
+        for p in done[: max(0, len(done) - (_KEEP_SNAPSHOTS - 1))]:
+            shutil.rmtree(p, ignore_errors=True)
+
+    def commit(self, tables: dict[str, pd.DataFrame], manifest: dict) -> Path:
+        """Write a new snapshot with ``tables`` replacing those series; swap it in atomically.
+
+        Must be called with :meth:`lock` held.
+        """
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        old = self._current()
+        seq = int(manifest.get("snapshot", 0)) + 1
+        manifest = {**manifest, "snapshot": seq}
+        final = self.root / f"snap-{seq:06d}"
+        if final.exists():  # left by an import killed after its swap was undone (cannot happen) or manual copy
+            final = self.root / f"snap-{seq:06d}-{uuid.uuid4().hex[:6]}"
+        tmp = self.root / f"{final.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:6]}"
+        tmp.mkdir(parents=True)
+        if old is not None:
+            for p in old.glob("*.parquet"):
+                if p.stem not in tables:
+                    try:
+                        os.link(p, tmp / p.name)
+                    except OSError:
+                        shutil.copy2(p, tmp / p.name)
+        for series, df in tables.items():
+            pq.write_table(pa.Table.from_pandas(df, preserve_index=False), tmp / f"{series}.parquet", compression="zstd")
+        (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1))
+        _pause_hook()
+        os.replace(tmp, final)
+        cur_tmp = self.root / f"CURRENT.tmp-{os.getpid()}"
+        cur_tmp.write_text(final.name + "\n")
+        with open(cur_tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        os.replace(cur_tmp, self.root / "CURRENT")
+        self._cleanup(keep=final)
+        return final
+
+
+def _pause_hook() -> None:
+    """Test hook: ``_GRIDMINER_IMPORT_PAUSE=<file>`` writes the file and sleeps before the swap.
+
+    Lets a test kill an import between writing its snapshot and publishing it.
+    """
+    marker = os.environ.get("_GRIDMINER_IMPORT_PAUSE")
+    if marker:
+        Path(marker).write_text(str(os.getpid()))
+        time.sleep(60)
+
+
+def merge(series: str, old: pd.DataFrame | None, new_parts: list[tuple[int, pd.DataFrame]]) -> tuple[pd.DataFrame, SeriesChange]:
+    """Stack ``old`` and the new files' rows (in import order); later rows win on the key."""
+    key = list(SERIES_KEYS[series])
+    value = SCHEMAS[series][-1]
+    frames = [] if old is None else [old.assign(_ord=0)]
+    for k, (source_id, df) in enumerate(new_parts, start=1):
+        frames.append(df[list(SCHEMAS[series])].assign(source_id=np.int64(source_id), _ord=k))
+    allrows = pd.concat(frames, ignore_index=True)
+    allrows = allrows.sort_values(key + ["_ord"], kind="stable")
+    last = ~allrows.duplicated(key, keep="last")
+    dup_any = allrows.duplicated(key, keep=False)
+    # overlaps: rows superseded by a later one; did the value change?
+    grp = allrows[dup_any.to_numpy()]
+    changed = 0
+    if len(grp):
+        final = grp.groupby(key, sort=False)[value].transform("last").to_numpy()
+        superseded = grp.duplicated(key, keep="last").to_numpy()
+        v = grp[value].to_numpy()
+        changed = int((superseded & ~np.isclose(v, final, rtol=1e-12, atol=1e-9, equal_nan=True)).sum())
+    replaced = int((~last).sum())
+    merged = allrows[last.to_numpy()].drop(columns="_ord").reset_index(drop=True)
+    n_old = 0 if old is None else len(old)
+    ch = SeriesChange(series, rows_added=len(merged) - n_old, rows_replaced=replaced, values_changed=changed,
+                      rows_total=len(merged))
+    if len(merged):
+        t = merged[key[0]]
+        ch.first, ch.last = _iso(t.min()), _iso(t.max())
+    return merged, ch
+
+
+def coverage(series: str, df: pd.DataFrame, max_gaps: int = 20) -> dict:
+    """Per product/point: first/last interval, rows, missing intervals and the gaps themselves.
+
+    The expected spacing is the series' nominal frequency (hourly ERCOT, daily BTC) or, for
+    real-time prices, the smallest spacing seen for that point. Missing intervals are counted
+    between each product's own first and last interval (ECRS starts 2023-06-10, HB_PAN
+    2019-04-06: their absence before that is not a gap).
+    """
+    key = list(SERIES_KEYS[series])
+    tcol = key[0]
+    groups = [(None, df)] if len(key) == 1 else list(df.groupby(key[1], sort=True))
+    out = []
+    for gid, g in groups:
+        ns = np.sort(pd.DatetimeIndex(g[tcol]).asi8)
+        step = FREQUENCIES[series]
+        if step is None:
+            d = np.diff(np.unique(ns))
+            step_ns = int(d.min()) if len(d) else 3_600_000_000_000
+        else:
+            step_ns = step.value
+        dup = int(len(ns) - len(np.unique(ns)))
+        diffs = np.diff(ns)
+        gap_at = np.flatnonzero(diffs > step_ns)
+        missing = int(((diffs[gap_at] // step_ns) - 1).sum()) if len(gap_at) else 0
+        gaps = [
+            {"from": _iso(pd.Timestamp(ns[i] + step_ns, tz="UTC")), "to": _iso(pd.Timestamp(ns[i + 1], tz="UTC")),
+             "missing": int(diffs[i] // step_ns - 1)}
+            for i in gap_at[:max_gaps]
+        ]
+        out.append({
+            "id": gid, "first": _iso(pd.Timestamp(ns[0], tz="UTC")) if len(ns) else None,
+            "last": _iso(pd.Timestamp(ns[-1], tz="UTC")) if len(ns) else None, "rows": int(len(ns)), "interval_minutes": step_ns / 60e9, "missing_intervals": missing,
+            "duplicates": dup, "gaps": gaps, "gaps_truncated": bool(len(gap_at) > max_gaps),
+        })
+    return {"groups": out}

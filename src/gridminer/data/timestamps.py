@@ -1,0 +1,231 @@
+"""ERCOT delivery-date / hour-ending time stamps -> UTC intervals, handled in one place.
+
+ERCOT labels each settlement interval by its *delivery date* and *hour ending* (``"01:00"`` ..
+``"24:00"``, or integers 1..24) in Central Prevailing Time (America/Chicago). Hour ending *h*
+covers local ``[h-1, h)``; ``"24:00"`` ends at midnight of the next day. On the spring-forward
+day (e.g. 2022-03-13) HE03 does not exist (23 intervals); on the fall-back day (e.g.
+2022-11-06) HE02 appears twice, the first with repeated-hour flag ``N`` (CDT, UTC-5) and the
+second with ``Y`` (CST, UTC-6), giving 25 intervals.
+
+:func:`ercot_interval_utc` is the one function every ERCOT reader uses. Internally all time
+stamps are tz-aware UTC (``datetime64[ns, UTC]``); :func:`to_local` converts for presentation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from gridminer.data._common import NS_UTC, DataFormatError, Where, csv_lines, label
+
+__all__ = ["ERCOT_TZ", "ercot_interval_utc", "local_start_to_ercot", "to_local"]
+
+#: ERCOT's market clock.
+ERCOT_TZ = "America/Chicago"
+
+
+def _parse_dates(name: str, values, where: Where) -> pd.DatetimeIndex:
+    if isinstance(values, pd.DatetimeIndex) or (
+        isinstance(values, pd.Series) and values.dtype.kind == "M"
+    ):
+        idx = pd.DatetimeIndex(values)
+        return idx.tz_localize(None) if idx.tz is not None else idx
+    s = pd.Series(np.asarray(values, dtype=object)).astype(str).str.strip()
+    us = pd.to_datetime(s, format="%m/%d/%Y", errors="coerce")
+    iso = pd.to_datetime(s.str.slice(0, 10), format="%Y-%m-%d", errors="coerce")
+    out = us.fillna(iso)
+    bad = out.isna().to_numpy()
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise DataFormatError(name, f"delivery date: expected MM/DD/YYYY or YYYY-MM-DD, got {s.iloc[i]!r}", row=where(i))
+    return pd.DatetimeIndex(out)
+
+
+def _parse_hour_ending(name: str, values, where: Where) -> np.ndarray:
+    arr = np.asarray(values)
+    if arr.dtype.kind in "iu":
+        he = arr.astype(np.int64)
+        text = None
+    elif arr.dtype.kind == "f":
+        he = np.where(np.isfinite(arr) & (arr == np.round(arr)), arr, -1).astype(np.int64)
+        text = pd.Series(arr).astype(str)
+    else:
+        text = pd.Series(arr.astype(object)).astype(str).str.strip()
+        hh = text.str.extract(r"^(\d{1,2})(?::00(?::00)?|\.0+)?$")[0]
+        he = pd.to_numeric(hh, errors="coerce").fillna(-1).to_numpy(dtype=np.int64)
+    bad = (he < 1) | (he > 24)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        got = arr[i] if text is None else text.iloc[i]
+        raise DataFormatError(name, f"hour ending: expected 1..24 or '01:00'..'24:00', got {got!r}", row=where(i))
+    return he
+
+
+def _parse_flag(name: str, values, n: int, where: Where) -> np.ndarray:
+    """Repeated-hour flag -> bool array (True = the repeated, second, CST occurrence)."""
+    if values is None:
+        return np.zeros(n, dtype=bool)
+    arr = np.asarray(values)
+    if arr.dtype.kind == "b":
+        return arr.astype(bool)
+    s = pd.Series(arr.astype(object)).fillna("").astype(str).str.strip().str.upper()
+    ok = s.isin(["Y", "N", "", "TRUE", "FALSE"])
+    if not ok.all():
+        i = int(np.flatnonzero(~ok.to_numpy())[0])
+        raise DataFormatError(name, f"repeated-hour flag: expected Y or N, got {s.iloc[i]!r}", row=where(i))
+    return s.isin(["Y", "TRUE"]).to_numpy()
+
+
+def ercot_interval_utc(
+    delivery_date,
+    hour_ending,
+    repeated_hour_flag=None,
+    *,
+    interval_number=None,
+    interval_minutes: int = 60,
+    source: str = "<input>",
+    where: Where | None = None,
+) -> tuple[pd.DatetimeIndex, pd.DatetimeIndex]:
+    """Convert ERCOT delivery date + hour ending (+ repeated-hour flag) to UTC intervals.
+
+    Parameters
+    ----------
+    delivery_date : array_like
+        Delivery (operating) dates, ``"MM/DD/YYYY"`` (ERCOT) or ``"YYYY-MM-DD"`` strings, or
+        datetimes (their time of day is ignored).
+    hour_ending : array_like
+        Hour ending in Central Prevailing Time: ``"01:00"``..``"24:00"`` or integers 1..24.
+    repeated_hour_flag : array_like, optional
+        ``"Y"`` marks the second (CST) occurrence of the repeated fall-back hour; ``"N"`` or
+        empty the first (CDT) one and every ordinary hour. ERCOT's ``Repeated Hour Flag`` and
+        ``DSTFlag`` columns both follow this convention. Omitted: all ``N``.
+    interval_number : array_like, optional
+        For sub-hourly data, the interval within the hour, 1-based (ERCOT's ``Delivery
+        Interval``, 1..4 for 15 minutes). Omitted: one interval per hour.
+    interval_minutes : int
+        Interval length [min]; 60 for hourly, 15 for real-time settlement intervals.
+    source : str
+        File name used in error messages.
+    where : callable, optional
+        Maps a 0-based position to the row label used in error messages (default: CSV line
+        ``i + 2``).
+
+    Returns
+    -------
+    (interval_start_utc, interval_end_utc) : tuple of pandas.DatetimeIndex
+        ``datetime64[ns, UTC]``; ``end = start + interval_minutes``.
+
+    Raises
+    ------
+    DataFormatError
+        Naming the file and row: an unparsable date or hour, an hour that does not exist
+        (HE03 on the spring-forward day), a ``Y`` flag on an hour that is not repeated, or the
+        same local interval twice without a repeated-hour flag to tell the two apart.
+    """
+    where = where or csv_lines()
+    dates = _parse_dates(source, delivery_date, where)
+    n = len(dates)
+    he = _parse_hour_ending(source, hour_ending, where)
+    if len(he) != n:
+        raise ValueError("delivery_date and hour_ending must have the same length")
+    flag = _parse_flag(source, repeated_hour_flag, n, where)
+    step = pd.Timedelta(minutes=interval_minutes)
+    offset = pd.to_timedelta(he - 1, unit="h")
+    if interval_number is not None:
+        k = np.asarray(pd.to_numeric(pd.Series(np.asarray(interval_number)), errors="coerce").fillna(-1), dtype=np.int64)
+        per_hour = 60 // interval_minutes
+        bad = (k < 1) | (k > per_hour)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise DataFormatError(source, f"delivery interval: expected 1..{per_hour}, got {np.asarray(interval_number)[i]!r}", row=where(i))
+        offset = offset + pd.to_timedelta((k - 1) * interval_minutes, unit="min")
+    local = pd.DatetimeIndex(dates.normalize() + offset)
+
+    # The same local interval twice: allowed only as an N/Y pair on the fall-back hour.
+    key = pd.DataFrame({"t": local, "f": flag})
+    dup = key.duplicated(keep="first").to_numpy()
+    if dup.any():
+        i = int(np.flatnonzero(dup)[0])
+        j = int(np.flatnonzero((local == local[i]) & (flag == flag[i]))[0])
+        how = "with the same repeated-hour flag" if repeated_hour_flag is not None else "and the file has no repeated-hour flag"
+        raise DataFormatError(
+            source,
+            f"interval {dates[i]:%Y-%m-%d} HE{he[i]:02d} appears twice ({how}; first at {label(where(j))}); "
+            "a repeated fall-back hour must be marked Y on its second occurrence",
+            row=where(i),
+        )
+
+    # Nonexistent local times (spring forward) -> NaT; ambiguous resolved by the flag.
+    is_dst = ~flag  # pandas: True = DST (CDT) for ambiguous wall times
+    start_local = local.tz_localize(ERCOT_TZ, ambiguous=is_dst, nonexistent="NaT")
+    gone = start_local.isna()
+    if gone.any():
+        i = int(np.flatnonzero(gone)[0])
+        raise DataFormatError(
+            source, f"{dates[i]:%Y-%m-%d} HE{he[i]:02d} does not exist in Central time (spring-forward day skips HE03)",
+            row=where(i),
+        )
+    if flag.any():
+        amb = local.tz_localize(ERCOT_TZ, ambiguous="NaT", nonexistent="shift_forward").isna()
+        wrong = flag & ~np.asarray(amb)
+        if wrong.any():
+            i = int(np.flatnonzero(wrong)[0])
+            raise DataFormatError(
+                source, f"{dates[i]:%Y-%m-%d} HE{he[i]:02d} is flagged as a repeated hour but is not the fall-back hour",
+                row=where(i),
+            )
+    start = start_local.tz_convert("UTC").astype(NS_UTC)
+    return start, (start + step).astype(NS_UTC)
+
+
+def local_start_to_ercot(local_start, *, interval_minutes: int = 60, source: str = "<input>", where: Where | None = None):
+    """Split naive Central-time interval *starts* into ERCOT's (date, hour ending, interval).
+
+    For vendor exports that label intervals by their local start (``2021-02-07 00:00`` = HE01).
+    Such labels cannot tell the two fall-back hours apart, so a repeated one raises in
+    :func:`ercot_interval_utc`.
+
+    Returns
+    -------
+    (delivery_date, hour_ending, interval_number) : tuple of arrays
+    """
+    where = where or csv_lines()
+    s = pd.Series(np.asarray(local_start, dtype=object)).astype(str).str.strip()
+    t = pd.to_datetime(s, errors="coerce", format="ISO8601")
+    bad = t.isna().to_numpy()
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise DataFormatError(source, f"local time stamp: expected YYYY-MM-DD HH:MM[:SS], got {s.iloc[i]!r}", row=where(i))
+    t = pd.DatetimeIndex(t)
+    if t.tz is not None:
+        t = t.tz_localize(None)
+    he = t.hour.to_numpy() + 1
+    k = t.minute.to_numpy() // interval_minutes + 1
+    off = (t.minute.to_numpy() % interval_minutes != 0) | (t.second.to_numpy() != 0)
+    if off.any():
+        i = int(np.flatnonzero(off)[0])
+        raise DataFormatError(source, f"local time stamp {s.iloc[i]!r} is not on a {interval_minutes}-minute boundary", row=where(i))
+    return t.normalize(), he, k
+
+
+def to_local(values, tz: str = ERCOT_TZ):
+    """Convert UTC time stamps (Series, Index or DataFrame columns ``*_utc``) to Central time.
+
+    Parameters
+    ----------
+    values : pandas.Series, pandas.DatetimeIndex or pandas.DataFrame
+        Tz-aware (or naive = UTC) time stamps; for a DataFrame every ``*_utc`` column is
+        converted into a ``*_local`` column added beside it.
+    tz : str
+        Target zone (default ``America/Chicago``, ERCOT's clock).
+    """
+    if isinstance(values, pd.DataFrame):
+        out = values.copy()
+        for c in [c for c in out.columns if str(c).endswith("_utc")]:
+            out[c[: -len("_utc")] + "_local"] = to_local(out[c], tz)
+        return out
+    if isinstance(values, pd.Series):
+        s = values if values.dt.tz is not None else values.dt.tz_localize("UTC")
+        return s.dt.tz_convert(tz)
+    idx = pd.DatetimeIndex(values)
+    return (idx if idx.tz is not None else idx.tz_localize("UTC")).tz_convert(tz)

@@ -1,0 +1,152 @@
+"""Figures from importing ../shared/data (the `real_store` fixture of conftest.py).
+
+Expected numbers: the paper (El Helou, Menati & Xie, arXiv 2303.09081, Table I and the case
+study text) and the checks in shared/data/PROVENANCE.md.
+"""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from gridminer import data
+
+
+def _year(y):  # an ERCOT delivery year in UTC: Central midnight to Central midnight (CST)
+    return f"{y}-01-01T06:00Z", f"{y + 1}-01-01T06:00Z"
+
+
+@pytest.fixture(scope="module")
+def as_prices(real_store):
+    return data.load("ercot_as_prices", store=real_store)
+
+
+def test_table_i_2022_hourly_means(real_store):
+    df = data.load("ercot_as_prices", *_year(2022), store=real_store)
+    means = df.groupby("product")["price_usd_per_mw"].mean().round(2)
+    # paper Table I: Reg-Up 21.67, Reg-Down 8.46, RRS 20.31, NSRS 22.49 $/MW
+    assert means.to_dict() == {"REGUP": 21.67, "REGDN": 8.46, "RRS": 20.31, "NSPIN": 22.49}
+    assert "ECRS" not in means
+
+
+def test_regup_above_100_share_2019_2022(real_store):
+    df = data.load("ercot_as_prices", "2019-01-01T06:00Z", "2023-01-01T06:00Z", store=real_store)
+    up = df[df["product"] == "REGUP"]
+    assert len(up) == 35_064
+    share = (up["price_usd_per_mw"] > 100).mean() * 100
+    assert round(share, 3) == 2.333  # paper: "about 2.3 %"
+
+
+@pytest.mark.parametrize("year, hours", [(2019, 8760), (2020, 8784), (2021, 8760), (2022, 8760), (2023, 8760), (2024, 8784)])
+def test_hours_per_year(as_prices, year, hours):
+    t0, t1 = (pd.Timestamp(t) for t in _year(year))
+    up = as_prices[(as_prices["product"] == "REGUP") & (as_prices["interval_start_utc"] >= t0) & (as_prices["interval_start_utc"] < t1)]
+    assert len(up) == hours and up["interval_start_utc"].is_unique
+
+
+@pytest.mark.parametrize("day, n", [("2022-11-06", 25), ("2022-03-13", 23), ("2022-03-14", 24), ("2021-11-07", 25), ("2020-03-08", 23)])
+def test_dst_delivery_days(as_prices, day, n):
+    local = as_prices["interval_start_utc"].dt.tz_convert("America/Chicago").dt.strftime("%Y-%m-%d")
+    up = as_prices[(local == day) & (as_prices["product"] == "REGUP")]
+    assert len(up) == n
+
+
+def test_ecrs_absent_before_launch(as_prices):
+    ecrs = as_prices[as_prices["product"] == "ECRS"]
+    first = ecrs["interval_start_utc"].min()
+    assert first == pd.Timestamp("2023-06-10T05:00Z")  # 2023-06-10 HE01 CDT
+    assert first.tz_convert("America/Chicago").strftime("%Y-%m-%d %H:%M") == "2023-06-10 00:00"
+
+
+def test_rrs_nspin_start_2022_regulation_2019(as_prices):
+    first = as_prices.groupby("product")["interval_start_utc"].min()
+    assert first["REGUP"] == first["REGDN"] == pd.Timestamp("2019-01-01T06:00Z")
+    assert first["RRS"] == first["NSPIN"] == pd.Timestamp("2022-01-01T06:00Z")
+
+
+def test_load_sorted_and_schema(real_store):
+    df = data.load("ercot_as_prices", "2022-11-06", "2022-11-07", store=real_store)
+    assert list(df.columns) == ["interval_start_utc", "interval_end_utc", "product", "price_usd_per_mw"]
+    assert str(df["interval_start_utc"].dtype) == "datetime64[ns, UTC]"
+    assert str(df["interval_end_utc"].dtype) == "datetime64[ns, UTC]"
+    keys = list(zip(df["interval_start_utc"], df["product"]))
+    assert keys == sorted(keys)
+    assert df["interval_start_utc"].min() == pd.Timestamp("2022-11-06T00:00Z")  # naive start = UTC, inclusive
+    assert df["interval_start_utc"].max() == pd.Timestamp("2022-11-06T23:00Z")  # end exclusive
+
+
+def test_difficulty_2023_02_01(real_store):
+    d = data.load("btc_difficulty", "2023-02-01", "2023-02-02", store=real_store)
+    assert len(d) == 1 and d["difficulty"].iloc[0] / 1e12 == pytest.approx(39.35, abs=0.005)  # paper: 39.35e12
+
+
+def test_difficulty_retarget_days(real_store):
+    dd = data.btc_difficulty_daily("2023-01-10", "2023-02-05", store=real_store)
+    rt = dd[dd["retarget"]]
+    assert list(rt["date"].dt.strftime("%Y-%m-%d")) == ["2023-01-15", "2023-01-29"]
+    jan15 = rt.iloc[0]
+    assert jan15["difficulty_start"] / 1e12 == pytest.approx(34.09, abs=0.01)
+    assert jan15["difficulty_end"] / 1e12 == pytest.approx(37.59, abs=0.01)
+    assert 0 < jan15["fraction_before_retarget"] < 1
+    # the published blend is reproduced by the fraction
+    f = jan15["fraction_before_retarget"]
+    assert f * jan15["difficulty_start"] + (1 - f) * jan15["difficulty_end"] == pytest.approx(jan15["difficulty"], rel=1e-12)
+    plain = dd[~dd["retarget"]]
+    assert (plain["difficulty_start"] == plain["difficulty"]).all()
+
+
+def test_btc_price_and_hourly(real_store):
+    p = data.load("btc_price", "2023-01-01", "2023-02-01", store=real_store)
+    assert p["price_usd"].mean() == pytest.approx(20_251, abs=1)  # PROVENANCE: Jan 2023 mean close
+    h = data.btc_price_hourly("2023-01-01", "2023-01-03", store=real_store)
+    assert len(h) == 48 and (h["price_usd"].iloc[:24] == p["price_usd"].iloc[0]).all()
+    hi = data.btc_price_hourly("2023-01-02", "2023-01-03", method="interpolate", store=real_store)
+    c1, c2 = p["price_usd"].iloc[0], p["price_usd"].iloc[1]
+    assert hi["price_usd"].iloc[0] == pytest.approx(c1 + (c2 - c1) * 0.5 / 24)
+    assert hi["price_usd"].iloc[-1] == pytest.approx(c1 + (c2 - c1) * 23.5 / 24)
+    gap = data.btc_price_hourly("2025-04-07", "2025-04-10", store=real_store)  # 2025-04-08 missing
+    assert gap.attrs["missing_hours"] == 24 and gap["price_usd"].iloc[24:48].isna().all()
+
+
+def test_block_subsidy_hourly_halving():
+    s = data.block_subsidy_hourly("2024-04-19", "2024-04-22")
+    assert set(s["subsidy_btc"]) == {6.25, 3.125}
+    assert s.loc[s["interval_start_utc"] < "2024-04-20", "subsidy_btc"].eq(6.25).all()
+
+
+def test_dam_spp_hub_average_and_pan_start(real_store):
+    df = data.load("ercot_dam_spp", *_year(2022), store=real_store)
+    hub = df[df["settlement_point"] == "HB_HUBAVG"]["price_usd_per_mwh"]
+    assert len(hub) == 8760 and round(hub.mean(), 2) == 64.31  # PROVENANCE
+    allp = data.load("ercot_dam_spp", store=real_store)
+    pan = allp[allp["settlement_point"] == "HB_PAN"]["interval_start_utc"].min()
+    assert pan.tz_convert("America/Chicago").strftime("%Y-%m-%d") == "2019-04-06"
+    assert allp["settlement_point"].nunique() == 15
+
+
+def test_rtm_uri(real_store):
+    rt = data.load("ercot_rtm_spp", "2021-02-15T06:00Z", "2021-02-16T06:00Z", store=real_store)
+    north = rt[rt["settlement_point"] == "HB_NORTH"]
+    assert len(north) == 96 and north["price_usd_per_mwh"].max() == pytest.approx(9117.83)
+    assert ((rt["interval_end_utc"] - rt["interval_start_utc"]) == pd.Timedelta(minutes=15)).all()
+
+
+def test_status_real(real_store):
+    st = data.status(real_store)
+    s = st["series"]
+    assert s["ercot_as_prices"]["missing_intervals"] == 0 and s["ercot_as_prices"]["duplicates"] == 0
+    assert s["ercot_as_prices"]["first"] == "2019-01-01T06:00:00+00:00"
+    assert s["btc_price"]["missing_intervals"] == 1
+    (gap,) = s["btc_price"]["groups"][0]["gaps"]
+    assert gap == {"from": "2025-04-08T00:00:00+00:00", "to": "2025-04-09T00:00:00+00:00", "missing": 1}
+    assert s["ercot_dam_spp"]["missing_intervals"] == 0  # HB_PAN's late start is not a gap
+    assert {"ercot_as_plan", "ercot_as_procured", "ercot_regulation_deployed"} <= set(st["absent"])
+    names = {src["source"].rsplit("/", 1)[-1] for src in s["ercot_as_prices"]["sources"]}
+    assert "DAMASMCPC_2022.csv" in names
+    assert np.isclose(s["ercot_rtm_spp"]["groups"][0]["interval_minutes"], 15)
+
+
+def test_missing_series_error_says_how_to_import(real_store):
+    with pytest.raises(LookupError, match=r"ercot_regulation_deployed.*gridminer data import"):
+        data.load("ercot_regulation_deployed", store=real_store)
+    with pytest.raises(ValueError, match="unknown 'prices'"):
+        data.load("prices", store=real_store)

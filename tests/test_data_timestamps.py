@@ -1,0 +1,99 @@
+"""gridminer.data.timestamps: ERCOT hour ending + repeated-hour flag -> UTC, in one function."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from gridminer.data import DataFormatError
+from gridminer.data.timestamps import ercot_interval_utc, local_start_to_ercot, to_local
+
+
+def _day(date, hours, flags=None):
+    return ercot_interval_utc([date] * len(hours), hours, flags, source="t.csv")
+
+
+def test_ordinary_day_cst_and_cdt_offsets():
+    s, e = _day("01/15/2022", ["01:00", "24:00"])
+    assert list(s) == [pd.Timestamp("2022-01-15T06:00Z"), pd.Timestamp("2022-01-16T05:00Z")]
+    assert (e - s == pd.Timedelta(hours=1)).all()
+    s, _ = _day("2022-07-01", [1])  # CDT = UTC-5
+    assert s[0] == pd.Timestamp("2022-07-01T05:00Z")
+    assert str(s.dtype) == "datetime64[ns, UTC]"
+
+
+def test_spring_forward_day_has_23_contiguous_hours():
+    hours = [f"{h:02d}:00" for h in range(1, 25) if h != 3]
+    s, e = _day("03/13/2022", hours)
+    assert len(s) == 23
+    assert (s[1:] == e[:-1]).all()  # contiguous in UTC: HE02 ends where HE04 starts
+    assert s[0] == pd.Timestamp("2022-03-13T06:00Z") and e[-1] == pd.Timestamp("2022-03-14T05:00Z")
+
+
+def test_spring_forward_he03_does_not_exist():
+    with pytest.raises(DataFormatError, match=r"t.csv, line 4: .*2022-03-13 HE03 does not exist"):
+        _day("03/13/2022", ["01:00", "02:00", "03:00"])
+
+
+def test_fall_back_day_25_hours_flag_y_is_the_cst_hour():
+    hours = ["01:00", "02:00", "02:00"] + [f"{h:02d}:00" for h in range(3, 25)]
+    flags = ["N", "N", "Y"] + ["N"] * 22
+    s, e = _day("11/06/2022", hours, flags)
+    assert len(s) == 25
+    assert s[1] == pd.Timestamp("2022-11-06T06:00Z")  # 01:00 CDT
+    assert s[2] == pd.Timestamp("2022-11-06T07:00Z")  # 01:00 CST (flag Y)
+    assert (s[1:] == e[:-1]).all() and e[-1] == pd.Timestamp("2022-11-07T06:00Z")
+    # order in the file does not matter: Y first still maps to CST
+    s2, _ = ercot_interval_utc(["11/06/2022"] * 2, ["02:00", "02:00"], ["Y", "N"])
+    assert list(s2) == [pd.Timestamp("2022-11-06T07:00Z"), pd.Timestamp("2022-11-06T06:00Z")]
+
+
+def test_duplicated_hour_without_flag_names_file_and_row():
+    with pytest.raises(DataFormatError, match=r"t.csv, line 4: interval 2022-11-06 HE02 appears twice .*first at line 3"):
+        _day("11/06/2022", ["01:00", "02:00", "02:00"])
+    with pytest.raises(DataFormatError, match="same repeated-hour flag"):
+        _day("11/06/2022", ["02:00", "02:00"], ["N", "N"])
+
+
+def test_flag_y_on_an_ordinary_hour_is_refused():
+    with pytest.raises(DataFormatError, match="line 2: .*flagged as a repeated hour"):
+        _day("11/07/2022", ["02:00"], ["Y"])
+
+
+@pytest.mark.parametrize("bad", ["25:00", "0", "1:30", "x"])
+def test_bad_hour_ending(bad):
+    with pytest.raises(DataFormatError, match="hour ending"):
+        _day("01/01/2022", [bad])
+
+
+def test_bad_date_names_row():
+    with pytest.raises(DataFormatError, match=r"line 3: delivery date.*'13/45/2022'"):
+        ercot_interval_utc(["01/01/2022", "13/45/2022"], [1, 2])
+
+
+def test_fifteen_minute_intervals():
+    s, e = ercot_interval_utc(["02/07/2021"] * 2, [1, 24], interval_number=[1, 4], interval_minutes=15)
+    assert list(s) == [pd.Timestamp("2021-02-07T06:00Z"), pd.Timestamp("2021-02-08T05:45Z")]
+    assert (e - s == pd.Timedelta(minutes=15)).all()
+
+
+def test_local_start_round_trip_and_to_local():
+    d, he, k = local_start_to_ercot(["2021-02-07 00:00:00", "2021-02-07 23:45:00"], interval_minutes=15)
+    assert list(he) == [1, 24] and list(k) == [1, 4]
+    s, _ = ercot_interval_utc(d, he, interval_number=k, interval_minutes=15)
+    loc = to_local(s)
+    assert [t.strftime("%Y-%m-%d %H:%M") for t in loc] == ["2021-02-07 00:00", "2021-02-07 23:45"]
+    assert str(loc.tz) == "America/Chicago"
+    df = to_local(pd.DataFrame({"interval_start_utc": s}))
+    assert "interval_start_local" in df
+
+
+def test_vectorised_year_matches_hourly_utc_grid():
+    # every hour of 2022 in UTC -> Central -> (date, HE, flag) -> back: exact round trip
+    utc = pd.date_range("2022-01-01T06:00Z", "2023-01-01T06:00Z", freq="h", inclusive="left")
+    loc = utc.tz_convert("America/Chicago")
+    date = loc.strftime("%m/%d/%Y")
+    he = loc.hour + 1
+    dup = pd.Series(list(zip(date, he))).duplicated().to_numpy()
+    flags = np.where(dup, "Y", "N")
+    s, _ = ercot_interval_utc(date, he, flags)
+    assert len(s) == 8760 and (s == utc).all()
