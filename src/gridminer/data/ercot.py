@@ -470,7 +470,7 @@ def _detect_csv(rows: list[list[str]]) -> str | None:
         return "tidy"
     if {c.lower() for c in h} & set(DEPLOYED_COLS):
         return "regulation_deployed"
-    if set(LONG_TIME + ("AncillaryType",)) <= h:
+    if "AncillaryType" in h and h & set(LONG_TIME):
         if "MCPC" in h:
             return "as_prices"
         if "Quantity" in h:
@@ -484,11 +484,13 @@ def _detect_csv(rows: list[list[str]]) -> str | None:
         if any(c.startswith("Day-Ahead Price") for c in h):
             return "dam_spp"
         return None
-    if set(RTM_LONG) <= h:
+    # report families are recognised by their distinctive columns, so that a file with one
+    # column missing gets the reader's "missing column" error rather than "unknown format"
+    if "Settlement Point Name" in h or "Delivery Interval" in h:
         return "rtm_spp"
-    if set(SPP_LONG) <= h:
+    if "Settlement Point" in h or "Settlement Point Price" in h:
         return "dam_spp"
-    if set(WIDE_TIME) <= h and (h - set(WIDE_TIME)) and all(c.upper() in AS_PRODUCTS for c in h - set(WIDE_TIME)):
+    if ({"Delivery Date", "Hour Ending"} & h) and any(c.upper() in AS_PRODUCTS for c in h):
         return "as_prices"
     return None
 

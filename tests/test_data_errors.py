@@ -1,0 +1,170 @@
+"""Bad inputs: each gives a clear error naming the file (and row), and leaves the store as it was."""
+
+import hashlib
+import io
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from gridminer import data
+from gridminer.data import DataFormatError
+
+
+def _fingerprint(store: Path) -> dict:
+    """Every file of the store (except the lock) with its hash: equal = store unchanged."""
+    return {
+        str(p.relative_to(store)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(store.rglob("*")) if p.is_file() and p.name != ".lock"
+    }
+
+
+@pytest.fixture
+def store(tmp_path, shared_data):
+    s = tmp_path / "store"
+    data.import_paths([shared_data / "ercot/as_prices/DAMASMCPC_2025.csv"], store=s)
+    return s
+
+
+@pytest.fixture(scope="module")
+def csv2022(shared_data):
+    return (shared_data / "ercot/as_prices/DAMASMCPC_2022.csv").read_text().splitlines(keepends=True)
+
+
+def _write(tmp_path, name, lines_or_bytes):
+    p = tmp_path / name
+    if isinstance(lines_or_bytes, bytes):
+        p.write_bytes(lines_or_bytes)
+    else:
+        p.write_text("".join(lines_or_bytes))
+    return p
+
+
+def _zip(members: dict) -> bytes:
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
+        for n, b in members.items():
+            z.writestr(n, b)
+    return buf.getvalue()
+
+
+def _expect(store, path, pattern):
+    before = _fingerprint(store)
+    with pytest.raises(DataFormatError, match=pattern) as ei:
+        data.import_paths([path], store=store)
+    assert str(path) in str(ei.value) or Path(path).name in str(ei.value)
+    assert _fingerprint(store) == before
+    assert len(data.load("ercot_as_prices", store=store)) == 12_235  # still the 2025 file only
+    return ei.value
+
+
+def test_duplicated_hour_without_flag(store, tmp_path, csv2022):
+    lines = list(csv2022)
+    assert lines[7418].startswith("11/06/2022,02:00,Y")  # file line 7419
+    lines[7418] = lines[7418].replace(",Y,", ",N,")
+    err = _expect(store, _write(tmp_path, "dup.csv", lines), r"dup.csv, line 7419: interval 2022-11-06 HE02 appears twice")
+    assert err.row == "line 7419"
+
+
+def test_non_numeric_price(store, tmp_path, csv2022):
+    lines = list(csv2022)
+    f = lines[99].split(",")  # file line 100
+    f[4] = "n/a"  # REGUP
+    lines[99] = ",".join(f)
+    _expect(store, _write(tmp_path, "nan.csv", lines), r"nan.csv, line 100: field 'REGUP': expected a number, got 'n/a'")
+
+
+def test_header_missing_column(store, tmp_path, csv2022):
+    lines = [",".join(c for i, c in enumerate(l.rstrip("\n").split(",")) if i != 2) + "\n" for l in csv2022]
+    _expect(store, _write(tmp_path, "nocol.csv", lines), r"nocol.csv, line 1 \(header\): .*missing column\(s\) \['Repeated Hour Flag'\]")
+
+
+def test_empty_file(store, tmp_path):
+    _expect(store, _write(tmp_path, "empty.csv", b""), r"empty.csv: the file is empty")
+
+
+def test_header_only_file(store, tmp_path, csv2022):
+    _expect(store, _write(tmp_path, "head.csv", csv2022[:1]), r"head.csv: has a header but no data rows")
+
+
+def test_truncated_zip(store, tmp_path, csv2022):
+    z = _zip({"DAMASMCPC_2022.csv": "".join(csv2022)})
+    _expect(store, _write(tmp_path, "cut.zip", z[: len(z) // 2]), r"cut.zip: truncated or corrupt zip")
+
+
+def test_zip_slip_member(store, tmp_path, csv2022):
+    z = _zip({"ok.csv": "".join(csv2022), "../../etc/evil.csv": "".join(csv2022)})
+    _expect(store, _write(tmp_path, "slip.zip", z), r"slip.zip: zip member '../../etc/evil.csv' has a path that escapes")
+    assert not (tmp_path.parent.parent / "etc" / "evil.csv").exists()
+
+
+def test_xlsx_with_unexpected_sheet(store, tmp_path):
+    openpyxl = pytest.importorskip("openpyxl")
+    wb = openpyxl.Workbook()
+    ws = wb.active
+    ws.title = "Jan"
+    ws.append(["Delivery Date", "Hour Ending", "Repeated Hour Flag", "Settlement Point", "Settlement Point Price"])
+    for h in range(1, 25):
+        ws.append(["01/01/2022", f"{h:02d}:00", "N", "HB_NORTH", 30.0 + h])
+    notes = wb.create_sheet("Notes")
+    notes.append(["these prices are preliminary"])
+    p = tmp_path / "spp.xlsx"
+    wb.save(p)
+    _expect(store, p, r"spp.xlsx, sheet 'Notes': unexpected sheet 'Notes' in a NP4-180-ER workbook")
+    # the same workbook without the stray sheet imports fine (so the check is the sheet, not the file)
+    del wb["Notes"]
+    wb.save(p)
+    data.import_paths([p], store=store)
+    assert len(data.load("ercot_dam_spp", store=store)) == 24
+
+
+def test_unknown_format(store, tmp_path):
+    _expect(store, _write(tmp_path, "prices.csv", b"foo,bar\n1,2\n"), r"prices.csv: unknown format.*'foo,bar'")
+
+
+def test_one_bad_file_aborts_the_whole_import(store, tmp_path, shared_data, csv2022):
+    lines = list(csv2022)
+    lines[5] = lines[5].rsplit(",", 1)[0] + ",x\n"
+    bad = _write(tmp_path, "bad.csv", lines)
+    good = shared_data / "bitcoin/btc_usd_daily_yahoo_2017_2025.csv"
+    before = _fingerprint(store)
+    with pytest.raises(DataFormatError, match=r"bad.csv, line 6: field 'NSPIN'"):
+        data.import_paths([good, bad], store=store)
+    assert _fingerprint(store) == before
+    with pytest.raises(LookupError):
+        data.load("btc_price", store=store)
+
+
+def test_reader_errors_name_xlsx_sheet_and_row(tmp_path):
+    openpyxl = pytest.importorskip("openpyxl")
+    from gridminer.data.ercot import read_dam_spp
+
+    wb = openpyxl.Workbook()
+    ws = wb.active
+    ws.title = "Feb"
+    ws.append(["Delivery Date", "Hour Ending", "Repeated Hour Flag", "Settlement Point", "Settlement Point Price"])
+    ws.append(["02/01/2022", "01:00", "N", "HB_NORTH", 30.0])
+    ws.append(["02/01/2022", "02:00", "N", "HB_NORTH", "oops"])
+    p = tmp_path / "x.xlsx"
+    wb.save(p)
+    with pytest.raises(DataFormatError, match=r"x.xlsx, sheet 'Feb' row 3: field 'Settlement Point Price'.*'oops'"):
+        read_dam_spp(p)
+
+
+def test_negative_deployment_refused(tmp_path):
+    from gridminer.data.ercot import read_regulation_deployed
+
+    p = _write(tmp_path, "dep.csv", b"delivery_date,hour_ending,regup_deployed_mw,regdn_deployed_mw\n2022-07-01,1,3.5,-2\n")
+    with pytest.raises(DataFormatError, match=r"dep.csv, line 2: field 'regdn_deployed_mw': .*non-negative"):
+        read_regulation_deployed(p)
+
+
+def test_tidy_utc_disagreeing_with_hour_ending(tmp_path, shared_data):
+    src = (shared_data / "ercot/as_prices/ercot_dam_as_mcpc_hourly_2019_2021_regup_regdn.csv").read_text().splitlines(keepends=True)
+    lines = src[:30]
+    lines[10] = lines[10].replace("T15:00:00Z", "T16:00:00Z", 1)
+    p = _write(tmp_path, "tidy.csv", lines)
+    from gridminer.data.ercot import read_tidy_hourly
+
+    with pytest.raises(DataFormatError, match=r"tidy.csv, line 11: interval_start_utc .* disagrees"):
+        read_tidy_hourly(p)

@@ -1,0 +1,136 @@
+"""The store: no-op re-import, overlap rule, gaps, killed and concurrent imports, load semantics."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import zipfile
+
+import pandas as pd
+import pytest
+
+from gridminer import data
+from gridminer.data.store import Store
+
+
+@pytest.fixture
+def f2025(shared_data):
+    return shared_data / "ercot/as_prices/DAMASMCPC_2025.csv"
+
+
+def test_reimport_same_file_is_a_noop(tmp_path, f2025):
+    s = tmp_path / "s"
+    r1 = data.import_paths([f2025], store=s)
+    assert r1.series["ercot_as_prices"].rows_added == 12_235
+    cur = (s / "CURRENT").read_text()
+    r2 = data.import_paths([f2025], store=s)
+    assert r2.unchanged == [str(f2025)] and not r2.imported and not r2.series
+    assert (s / "CURRENT").read_text() == cur
+    # the same bytes inside a zip (as ERCOT ships it) are the same file
+    z = tmp_path / "rpt.zip"
+    with zipfile.ZipFile(z, "w") as zf:
+        zf.write(f2025, "DAMASMCPC_2025.csv")
+    r3 = data.import_paths([z], store=s)
+    assert r3.unchanged == [f"{z}!DAMASMCPC_2025.csv"] and (s / "CURRENT").read_text() == cur
+
+
+def test_overlap_later_file_wins_and_is_reported(tmp_path, f2025):
+    s = tmp_path / "s"
+    data.import_paths([f2025], store=s)
+    lines = f2025.read_text().splitlines(keepends=True)
+    assert lines[1].startswith("01/01/2025,01:00,N,0.64,1.09")
+    corrected = [lines[0], lines[1].replace(",1.09,", ",1.19,"), lines[2]]  # a correction of HE01 REGUP
+    fix = tmp_path / "correction.csv"
+    fix.write_text("".join(corrected))
+    r = data.import_paths([fix], store=s)
+    ch = r.series["ercot_as_prices"]
+    assert ch.rows_added == 0 and ch.rows_replaced == 10 and ch.values_changed == 1
+    got = data.load("ercot_as_prices", "2025-01-01T06:00Z", "2025-01-01T07:00Z", store=s, with_source=True)
+    assert got.set_index("product")["price_usd_per_mw"]["REGUP"] == 1.19
+    st = data.status(s)["series"]["ercot_as_prices"]
+    rows_in_store = {src["source"]: src["rows_in_store"] for src in st["sources"]}
+    assert rows_in_store == {str(f2025): 12_235 - 10, str(fix): 10}
+    # within one import, the later argument wins
+    s2 = tmp_path / "s2"
+    data.import_paths([fix, f2025], store=s2)
+    assert data.load("ercot_as_prices", "2025-01-01T06:00Z", "2025-01-01T07:00Z", store=s2).set_index("product")["price_usd_per_mw"]["REGUP"] == 1.09
+
+
+def test_gap_is_recorded_not_filled(tmp_path, f2025):
+    lines = f2025.read_text().splitlines(keepends=True)
+    assert lines[50].startswith("01/03/2025,02:00")
+    p = tmp_path / "gap.csv"
+    p.write_text("".join(lines[:50] + lines[51:]))  # drop 2025-01-03 HE02
+    s = tmp_path / "s"
+    data.import_paths([p], store=s)
+    st = data.status(s)["series"]["ercot_as_prices"]
+    assert st["missing_intervals"] == 5  # five products, one hour each
+    up = next(g for g in st["groups"] if g["id"] == "REGUP")
+    assert up["gaps"] == [{"from": "2025-01-03T07:00:00+00:00", "to": "2025-01-03T08:00:00+00:00", "missing": 1}]
+    df = data.load("ercot_as_prices", "2025-01-03T07:00Z", "2025-01-03T08:00Z", store=s)
+    assert df.empty
+
+
+def test_load_time_arguments(tmp_path, f2025):
+    s = tmp_path / "s"
+    data.import_paths([f2025], store=s)
+    a = data.load("ercot_as_prices", pd.Timestamp("2025-01-01 01:00", tz="America/Chicago"), "2025-01-01T09:00", store=s)
+    assert a["interval_start_utc"].min() == pd.Timestamp("2025-01-01T07:00Z")
+    assert a["interval_start_utc"].max() == pd.Timestamp("2025-01-01T08:00Z")
+    with pytest.raises(ValueError, match="end .* must be after start"):
+        data.load("ercot_as_prices", "2025-02-01", "2025-01-01", store=s)
+    with pytest.raises(ValueError, match="start: expected a date"):
+        data.load("ercot_as_prices", "not a date", store=s)
+
+
+def test_store_location_env_var(tmp_path, monkeypatch, f2025):
+    monkeypatch.setenv("GRIDMINER_STORE", str(tmp_path / "env_store"))
+    data.import_paths([f2025])
+    assert (tmp_path / "env_store" / "CURRENT").exists()
+    assert len(data.load("ercot_as_prices")) == 12_235
+
+
+_IMPORT = "import sys; from gridminer import data; data.import_paths(sys.argv[2:], store=sys.argv[1])"
+
+
+def test_killed_import_leaves_store_unchanged(tmp_path, f2025, shared_data):
+    s = tmp_path / "s"
+    data.import_paths([f2025], store=s)
+    cur = (s / "CURRENT").read_text()
+    marker = tmp_path / "paused"
+    env = {**os.environ, "_GRIDMINER_IMPORT_PAUSE": str(marker)}
+    proc = subprocess.Popen([sys.executable, "-c", _IMPORT, str(s), str(shared_data / "bitcoin/btc_usd_daily_yahoo_2017_2025.csv")], env=env)
+    try:
+        for _ in range(600):
+            if marker.exists() or proc.poll() is not None:
+                break
+            time.sleep(0.05)
+        assert marker.exists(), "the import did not reach the write phase"
+        assert any(".tmp" in p.name for p in s.glob("snap-*"))  # its new snapshot is half-way
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait(timeout=30)
+    assert (s / "CURRENT").read_text() == cur
+    assert len(data.load("ercot_as_prices", store=s)) == 12_235
+    with pytest.raises(LookupError):
+        data.load("btc_price", store=s)
+    # the lock was released by the kill; the next import cleans up and succeeds
+    data.import_paths([shared_data / "bitcoin/btc_usd_daily_yahoo_2017_2025.csv"], store=s)
+    assert len(data.load("btc_price", store=s)) == 3020
+    assert not any(".tmp" in p.name for p in s.glob("snap-*"))
+
+
+def test_concurrent_imports_both_land(tmp_path, f2025, shared_data):
+    s = tmp_path / "s"
+    files = [
+        [str(f2025), str(shared_data / "bitcoin/btc_difficulty_daily_2020_2025.csv")],
+        [str(shared_data / "ercot/as_prices/DAMASMCPC_2024.csv"), str(shared_data / "bitcoin/btc_usd_daily_yahoo_2017_2025.csv")],
+    ]
+    procs = [subprocess.Popen([sys.executable, "-c", _IMPORT, str(s), *f]) for f in files]
+    assert [p.wait(timeout=120) for p in procs] == [0, 0]
+    df = data.load("ercot_as_prices", store=s)
+    assert len(df) == 12_235 + 43_920 and df.duplicated(["interval_start_utc", "product"]).sum() == 0
+    assert len(data.load("btc_price", store=s)) == 3020 and len(data.load("btc_difficulty", store=s)) == 1824
+    assert len(Store(s).manifest()["imports"]) == 4
+    assert not any(".tmp" in p.name for p in s.iterdir())
