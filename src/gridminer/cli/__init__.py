@@ -43,6 +43,7 @@ def _register() -> None:
     from gridminer.cli import mining
 
     app.add_typer(mining.app, name="mining")
+    from gridminer.cli import simulate; app.add_typer(simulate.app, name="simulate")  # noqa: E702
 
 
 _register()

@@ -1,0 +1,82 @@
+"""Frequency-response metrics of a trajectory: nadir, RoCoF, recovery times.
+
+All functions are pure and take the time axis ``t_s`` [s] and frequency ``f_hz`` [Hz] as
+arrays of equal length (increasing time).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gridminer._validation import as_float_array
+
+__all__ = ["nadir", "rocof", "recovery_time", "summary", "BANDS_HZ"]
+
+BANDS_HZ = (0.036, 0.01)
+"""Recovery bands [Hz]: ERCOT's governor deadband and a tight band."""
+
+
+def _check(t_s, f_hz):
+    t = as_float_array("t_s", t_s)
+    f = as_float_array("f_hz", f_hz, positive=True)
+    if t.ndim != 1 or t.shape != f.shape or t.size < 2:
+        raise ValueError(f"t_s, f_hz: expected 1-D arrays of the same length >= 2, got {t.shape} and {f.shape}")
+    if np.any(np.diff(t) <= 0):
+        raise ValueError("t_s: must be strictly increasing")
+    return t, f
+
+
+def nadir(t_s, f_hz, t_event_s: float = 0.0) -> tuple[float, float]:
+    """Lowest frequency after ``t_event_s`` and when it occurs: ``(f_min [Hz], t [s])``."""
+    t, f = _check(t_s, f_hz)
+    sel = t >= t_event_s
+    i = int(np.argmin(np.where(sel, f, np.inf)))
+    return float(f[i]), float(t[i])
+
+
+def rocof(t_s, f_hz, t_event_s: float, window_s: float = 0.5) -> float:
+    """Average rate of change of frequency over ``[t_event, t_event + window]`` [Hz/s].
+
+    ``(f(t_event + window) - f(t_event)) / window`` with linear interpolation; negative for a
+    loss of generation. A short window tends to the initial RoCoF ``-dP f0 / (2 H S)``; 0.5 s
+    is the usual measurement window (it smooths the network's inter-machine oscillations).
+    """
+    t, f = _check(t_s, f_hz)
+    w = float(as_float_array("window_s", window_s, positive=True))
+    if t_event_s < t[0] or t_event_s + w > t[-1]:
+        raise ValueError(f"window_s: [{t_event_s}, {t_event_s + w}] s is outside the run [{t[0]}, {t[-1]}] s")
+    f1, f2 = np.interp([t_event_s, t_event_s + w], t, f)
+    return float((f2 - f1) / w)
+
+
+def recovery_time(t_s, f_hz, t_event_s: float, band_hz: float, f0_hz: float = 60.0) -> float | None:
+    """Seconds after the event until ``|f - f0| <= band`` and stays so to the end of the run.
+
+    Returns ``0.0`` if the frequency never leaves the band after the event, and ``None`` when
+    it is outside the band at the last sample (not recovered within the run). The instant is
+    the first sample of the final in-band stretch (resolution: the sample spacing).
+    """
+    t, f = _check(t_s, f_hz)
+    band = float(as_float_array("band_hz", band_hz, positive=True))
+    sel = t >= t_event_s
+    out = (np.abs(f - f0_hz) > band) & sel
+    if out[-1]:
+        return None
+    if not out.any():
+        return 0.0
+    last_out = int(np.flatnonzero(out)[-1])
+    return float(t[last_out + 1] - t_event_s)
+
+
+def summary(t_s, f_hz, t_event_s: float, f0_hz: float = 60.0, rocof_window_s: float = 0.5) -> dict:
+    """The standard metrics: ``nadir_hz``, ``nadir_time_s`` (after the event), ``rocof_hz_per_s``,
+    ``recovery_s_0036``, ``recovery_s_001`` (``None`` if never within the run), ``final_hz``."""
+    f_min, t_min = nadir(t_s, f_hz, t_event_s)
+    return {
+        "nadir_hz": f_min,
+        "nadir_time_s": t_min - t_event_s,
+        "rocof_hz_per_s": rocof(t_s, f_hz, t_event_s, rocof_window_s),
+        "recovery_s_0036": recovery_time(t_s, f_hz, t_event_s, 0.036, f0_hz),
+        "recovery_s_001": recovery_time(t_s, f_hz, t_event_s, 0.01, f0_hz),
+        "final_hz": float(np.asarray(f_hz)[-1]),
+    }

@@ -1,0 +1,268 @@
+"""Scenario description shared by both dynamics backends (SFR and ANDES network).
+
+A :class:`Scenario` is a pydantic :class:`gridminer.config.Config`: grid parameters, the
+generation-loss event, the AGC (the dispatch engine's control law and allocation) and the
+regulation resources. It round-trips through TOML (``load_scenario`` / ``save_toml``); the
+three paper scenarios ship as package data in ``gridminer/dynamics/scenarios/*.toml``.
+
+Defaults (ERCOT scale, from the ACTIVSg2000 synthetic Texas case)
+-----------------------------------------------------------------
+The grid defaults are what :func:`gridminer.dynamics.case.sfr_parameters_from_case` derives
+from ``ACTIVSg2000.RAW`` + ``ACTIVSg2000_dynamics.dyr`` (a test checks they agree):
+total load 67,109.2 MW, online generation 68,727.9 MW, synchronous base S = 84,540.8 MVA
+(334 in-service machines with GENROU/GENSAL), H = 4.51 s on S, and 112 governed units not
+at Pmax = 41.4 % of S on governors (GGOV1 30.2 %, IEEEG1 10.9 %, HYGOV 0.4 %), droop 4.2-5.5 %.
+Two values are **not** in the case and are assumed:
+
+* load damping D = 1.0 % load per % frequency (a usual planning value);
+* governor deadband 0.036 Hz (no-step), ERCOT's maximum for conventional generators
+  (Nodal Operating Guide 2.2.7); the DYR governors have none.
+
+Default event: the loss of 480 MW at t = 5 s (see ``scenarios/existing.toml`` for why this
+size and not the 1,350 MW largest unit).
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from pydantic import Field, model_validator
+
+from gridminer.config import Config, load_toml
+
+__all__ = [
+    "GovernorConfig",
+    "GridConfig",
+    "EventConfig",
+    "ResourceConfig",
+    "AGCConfig",
+    "SimulationConfig",
+    "NetworkConfig",
+    "Scenario",
+    "DEFAULT_SCENARIOS",
+    "load_scenario",
+    "default_scenarios",
+    "scenario_path",
+]
+
+DEFAULT_SCENARIOS = ("existing", "fast_10x", "miners")
+"""Names of the packaged scenarios: (a) existing regulation 1.5 MW/s, (b) ten times faster,
+(c) 500 MW of mining facilities at 50 MW/s."""
+
+
+class GovernorConfig(Config):
+    """One class of governors, aggregated.
+
+    Transfer function from frequency deviation (outside the deadband) to mechanical power:
+    ``-K * (1 + s lead)/(1 + s lag) * 1/(1 + s valve) * 1/(1 + s turbine) *
+    (hp + (1 - hp)/(1 + s reheat))`` with ``K = share * S / (droop * f0)`` [MW/Hz], upward
+    output limited to ``headroom_mw``. A time constant of 0 removes that block.
+    """
+
+    name: str = Field(min_length=1)
+    share: float = Field(ge=0.0, le=1.0, description="share of the synchronous base S on this governor class")
+    droop_pu: float = Field(gt=0.0, description="droop R on the class's own base [pu/pu]")
+    headroom_mw: float | None = Field(default=None, ge=0.0, description="upward limit [MW]; None = unlimited")
+    lead_s: float = Field(default=0.0, ge=0.0)
+    lag_s: float = Field(default=0.0, ge=0.0)
+    valve_s: float = Field(default=0.0, ge=0.0)
+    turbine_s: float = Field(default=0.0, ge=0.0)
+    reheat_time_s: float = Field(default=0.0, ge=0.0)
+    hp_fraction: float = Field(default=1.0, ge=0.0, le=1.0)
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.lead_s > 0 and self.lag_s == 0:
+            raise ValueError(f"governor {self.name!r}: lead_s > 0 needs lag_s > 0")
+        return self
+
+
+def _activsg2000_governors() -> list[GovernorConfig]:
+    # sfr_parameters_from_case(ACTIVSg2000.RAW, ACTIVSg2000_dynamics.dyr).governors, rounded
+    return [
+        GovernorConfig(name="GGOV1", share=0.30168, droop_pu=0.041842, headroom_mw=10096.0,
+                       lead_s=5.0, lag_s=17.5, valve_s=0.5, turbine_s=0.5),
+        GovernorConfig(name="HYGOV", share=0.0038169, droop_pu=0.05, headroom_mw=675.5,
+                       lead_s=2.682, lag_s=17.553, valve_s=0.33, turbine_s=0.2557),
+        GovernorConfig(name="IEEEG1", share=0.10871, droop_pu=0.054722, headroom_mw=2265.0,
+                       valve_s=0.15, turbine_s=0.3116, reheat_time_s=1.2812, hp_fraction=0.3319),
+    ]
+
+
+class GridConfig(Config):
+    """Aggregated grid: swing equation on base S with load damping and governors."""
+
+    frequency_hz: float = Field(default=60.0, gt=0.0)
+    load_mw: float = Field(default=67109.2, gt=0.0, description="total load [MW]")
+    online_generation_mw: float = Field(default=68727.9, gt=0.0, description="online generation [MW]")
+    base_mva: float = Field(default=84540.8, gt=0.0, description="synchronous base S [MVA]")
+    inertia_h_s: float = Field(default=4.5107, gt=0.0, description="H on S [s]")
+    load_damping_pu: float = Field(default=1.0, ge=0.0, description="D [pu load / pu frequency], assumed")
+    deadband_hz: float = Field(default=0.036, ge=0.0, description="governor deadband (no-step) [Hz]")
+    governors: list[GovernorConfig] = Field(default_factory=_activsg2000_governors)
+
+    @property
+    def damping_mw_per_hz(self) -> float:
+        """Load damping ``D * load / f0`` [MW/Hz]."""
+        return self.load_damping_pu * self.load_mw / self.frequency_hz
+
+    @property
+    def governor_gains_mw_per_hz(self) -> list[float]:
+        """``share * S / (R * f0)`` per governor class [MW/Hz]."""
+        return [g.share * self.base_mva / (g.droop_pu * self.frequency_hz) for g in self.governors]
+
+    @property
+    def governor_gain_mw_per_hz(self) -> float:
+        """Total governor gain [MW/Hz]."""
+        return float(sum(self.governor_gains_mw_per_hz))
+
+    @property
+    def governor_share(self) -> float:
+        """Share of S on governors."""
+        return float(sum(g.share for g in self.governors))
+
+    @property
+    def droop_pu(self) -> float:
+        """Droop of the governed capacity on its own base (``share / sum(share/R)``)."""
+        inv = sum(g.share / g.droop_pu for g in self.governors)
+        return self.governor_share / inv if inv > 0 else float("inf")
+
+    @property
+    def kinetic_energy_mws(self) -> float:
+        """``H * S`` [MW s]."""
+        return self.inertia_h_s * self.base_mva
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.governor_share > 1.0 + 1e-9:
+            raise ValueError(f"governors: shares add up to {self.governor_share:.4f} > 1")
+        return self
+
+
+class GeneratorRef(Config):
+    """A generator of a network case: bus number and machine id."""
+
+    bus: int
+    id: str = "1"
+
+
+class EventConfig(Config):
+    """Loss of generation: ``loss_mw`` removed at ``time_s``."""
+
+    time_s: float = Field(default=5.0, ge=0.0)
+    loss_mw: float = Field(default=480.0, gt=0.0)
+    generator: GeneratorRef | None = Field(
+        default=None, description="network backend: generator tripped (its output is the loss)")
+
+
+class ResourceConfig(Config):
+    """A regulation resource (or an aggregate of them) dispatched by the AGC.
+
+    Sign convention of the dispatch engine: its dispatch ``d`` > 0 is Reg-Down (consume more),
+    ``d`` < 0 Reg-Up; the injection into the grid is ``-d``. ``ramp_*`` are physical limits:
+    between AGC steps the actual power follows the commanded ``d`` at most this fast.
+    """
+
+    name: str = Field(min_length=1)
+    c_up_mw: float = Field(ge=0.0)
+    c_dn_mw: float = Field(ge=0.0)
+    ramp_up_mw_per_s: float = Field(gt=0.0)
+    ramp_dn_mw_per_s: float = Field(gt=0.0)
+    kind: str = Field(default="generation", pattern="^(generation|load)$",
+                      description="network backend: 'load' resources are loads at `buses`")
+    buses: list[int] = Field(default_factory=list, description="network backend: buses (equal split)")
+
+
+class AGCConfig(Config):
+    """The 4-s AGC: the dispatch engine's ``DispatchController`` (paper Eqs. dispatch, x_bounds)."""
+
+    beta_mw_per_hz: float = Field(default=2000.0, gt=0.0, description="gain [MW per Hz per step]")
+    f_lo_hz: float = Field(default=60.0, gt=0.0)
+    f_hi_hz: float = Field(default=60.0, gt=0.0)
+    step_s: float = Field(default=4.0, gt=0.0)
+    method: str = Field(default="equitable", pattern="^(equitable|sparse)$")
+    enabled: bool = True
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.f_lo_hz > self.f_hi_hz:
+            raise ValueError(f"f_lo_hz ({self.f_lo_hz}) must be <= f_hi_hz ({self.f_hi_hz})")
+        return self
+
+
+class SimulationConfig(Config):
+    """Time grid of a run."""
+
+    duration_s: float = Field(default=120.0, gt=0.0)
+    dt_s: float = Field(default=0.01, gt=0.0, description="SFR integration step [s]")
+    network_dt_s: float = Field(default=0.1, gt=0.0, description="ANDES step [s]")
+    max_deviation_hz: float = Field(default=5.0, gt=0.0, description="stop with an error beyond this |df|")
+
+
+class NetworkConfig(Config):
+    """Network-backend inputs (ANDES)."""
+
+    raw: str | None = Field(default=None, description="PSS/E RAW file (default: shared ACTIVSg2000)")
+    dyr: str | None = Field(default=None, description="PSS/E DYR file")
+
+
+class Scenario(Config):
+    """One frequency-dynamics scenario."""
+
+    name: str = Field(min_length=1)
+    description: str = ""
+    grid: GridConfig = Field(default_factory=GridConfig)
+    event: EventConfig = Field(default_factory=EventConfig)
+    agc: AGCConfig = Field(default_factory=AGCConfig)
+    resources: list[ResourceConfig] = Field(default_factory=list)
+    simulation: SimulationConfig = Field(default_factory=SimulationConfig)
+    network: NetworkConfig = Field(default_factory=NetworkConfig)
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.event.loss_mw > self.grid.online_generation_mw:
+            raise ValueError(
+                f"event.loss_mw: a loss of {self.event.loss_mw} MW is larger than the online "
+                f"generation ({self.grid.online_generation_mw} MW)")
+        if self.event.time_s >= self.simulation.duration_s:
+            raise ValueError(f"event.time_s ({self.event.time_s} s) must be before the end of the run "
+                             f"(simulation.duration_s = {self.simulation.duration_s} s)")
+        names = [r.name for r in self.resources]
+        dup = {n for n in names if names.count(n) > 1}
+        if dup:
+            raise ValueError(f"resources: duplicate name(s) {sorted(dup)}")
+        if self.agc.enabled and not self.resources:
+            raise ValueError("resources: the AGC is enabled but no regulation resource is given")
+        return self
+
+
+def scenario_path(name: str) -> Path:
+    """Path of a packaged scenario TOML (``existing``, ``fast_10x``, ``miners``)."""
+    if name not in DEFAULT_SCENARIOS:
+        raise ValueError(f"scenario: expected one of {list(DEFAULT_SCENARIOS)} or a TOML file, got {name!r}")
+    return Path(str(resources.files("gridminer.dynamics") / "scenarios" / f"{name}.toml"))
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load a packaged scenario by name, or a scenario TOML file by path.
+
+    Raises
+    ------
+    gridminer.config.ConfigError
+        The file is not valid TOML or does not validate (file and field named).
+    ValueError
+        Unknown scenario name and no such file.
+    """
+    text = str(name_or_path)
+    if text in DEFAULT_SCENARIOS:
+        return load_toml(Scenario, scenario_path(text))
+    path = Path(text)
+    if path.suffix.lower() != ".toml" and not path.exists():
+        raise ValueError(f"scenario: expected one of {list(DEFAULT_SCENARIOS)} or a TOML file, got {text!r}")
+    return load_toml(Scenario, path)
+
+
+def default_scenarios() -> dict[str, Scenario]:
+    """The three packaged scenarios, by name, in the order (a), (b), (c)."""
+    return {n: load_scenario(n) for n in DEFAULT_SCENARIOS}
