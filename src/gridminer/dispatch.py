@@ -46,11 +46,13 @@ Defaults
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 from numba import njit
 
 from gridminer._validation import as_float_array, check_choice
+from gridminer.config import Config
 
 __all__ = [
     "STEP_S",
@@ -69,6 +71,10 @@ __all__ = [
     "simulate",
     "jain_index",
     "synthetic_frequency",
+    "DispatchConfig",
+    "SyntheticFrequencyConfig",
+    "FLEET_COLUMNS",
+    "validate_facility_frame",
 ]
 
 STEP_S = 4.0
@@ -1057,3 +1063,38 @@ def synthetic_frequency(n_steps: int, step_s: float = STEP_S, sigma_hz: float = 
     drive[0] = sigma * eps[0]  # stationary start
     dev = lfilter([1.0], [1.0, -a], drive)
     return f0 + dev
+
+
+# ---------------------------------------------------------------------------------------
+# run configuration (saved beside every CLI run)
+# ---------------------------------------------------------------------------------------
+
+class SyntheticFrequencyConfig(Config):
+    """Parameters of :func:`synthetic_frequency` used for a run (outputs are SYNTHETIC)."""
+
+    hours: float
+    seed: int = 0
+    sigma_hz: float = 0.015
+    tau_s: float = 120.0
+    f0_hz: float = 60.0
+    start_utc: str = "2024-01-01T00:00:00Z"
+
+
+class DispatchConfig(Config):
+    """Resolved configuration of one dispatch run (``gridminer dispatch``)."""
+
+    frequency_source: Literal["measured", "SYNTHETIC"]
+    frequency_file: str | None = None
+    gaps: Literal["error", "interpolate", "hold"] = "error"
+    synthetic: SyntheticFrequencyConfig | None = None
+    facilities_file: str
+    n_facilities: int
+    method: Literal["equitable", "sparse"] = "equitable"
+    beta_mw_per_hz: float
+    beta_rule: str
+    nominal_hz: float = 60.0
+    deadband_hz: float = 0.0
+    f_lo_hz: float
+    f_hi_hz: float
+    step_s: float = STEP_S
+    episode: str = "clock hour (UTC); dispatch reset to 0 at each start"

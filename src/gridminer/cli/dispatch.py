@@ -1,0 +1,236 @@
+"""``gridminer dispatch``: real-time regulation allocation over a fleet (see :mod:`gridminer.dispatch`)."""
+
+from __future__ import annotations
+
+from enum import Enum
+from pathlib import Path
+
+import typer
+
+from gridminer.cli._common import console, print_json, user_errors
+
+_MAX_PARQUET_ROWS = 50_000_000  # long-form rows (steps x facilities) written to dispatch.parquet
+_PLOT_FACILITIES = 12
+
+
+class Method(str, Enum):
+    equitable = "equitable"
+    sparse = "sparse"
+
+
+class Gaps(str, Enum):
+    error = "error"
+    interpolate = "interpolate"
+    hold = "hold"
+
+
+def dispatch(
+    frequency: Path = typer.Option(None, "--frequency", help="Frequency trace (CSV/Parquet: timestamp, frequency_hz; step <= 4 s). Omitted: a seeded SYNTHETIC trace."),
+    facilities: Path = typer.Option(..., "--facilities", help="Facility table (CSV/TOML: name, c_up_mw, c_dn_mw, ramp_up_mw_per_s, ramp_dn_mw_per_s)."),
+    method: Method = typer.Option(Method.equitable, "--method", help="Allocation rule written to dispatch.parquet / metrics.json (both are run for the comparison)."),
+    beta: float = typer.Option(None, "--beta", help="Droop gain [MW/Hz per 4-s step]. Default: 0.1 Hz asks for the fleet's full capacity in 5 steps."),
+    deadband_hz: float = typer.Option(0.0, "--deadband-hz", help="Half-width of the frequency window [Hz] around nominal (ERCOT style: 0.036). Default 0: no deadband."),
+    nominal_hz: float = typer.Option(60.0, "--nominal-hz", help="Nominal frequency [Hz]."),
+    gaps: Gaps = typer.Option(Gaps.error, "--gaps", help="Gaps longer than a step in the trace: error, or fill (interpolate / hold), logged."),
+    synthetic_hours: float = typer.Option(24.0, "--synthetic-hours", help="Length of the synthetic trace [h] (no --frequency)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the synthetic trace."),
+    sigma_hz: float = typer.Option(0.015, "--sigma-hz", help="Synthetic trace: stationary standard deviation [Hz]."),
+    tau_s: float = typer.Option(120.0, "--tau-s", help="Synthetic trace: correlation time [s]."),
+    out: Path = typer.Option(None, "--out", help="Output folder: dispatch.parquet, metrics.json, dispatch_comparison.png, dispatch_config.toml."),
+    parquet: bool = typer.Option(True, "--parquet/--no-parquet", help="Write the long-form dispatch.parquet (steps x facilities rows)."),
+    compare: bool = typer.Option(True, "--compare/--no-compare", help="Also run the other rule and report its totals."),
+    plot_hours: float = typer.Option(1.0, "--plot-hours", help="Hours shown in the comparison figure (from the start)."),
+    as_json: bool = typer.Option(False, "--json", help="Print the metrics as JSON on stdout."),
+) -> None:
+    """Dispatch regulation over a fleet every 4 s (integral droop, equitable or sparse allocation)."""
+    import numpy as np
+    import pandas as pd
+
+    from gridminer import dispatch as dsp
+    from gridminer.config import save_toml
+    from gridminer.data.traces import read_facilities, read_frequency_trace
+
+    with user_errors():
+        if deadband_hz < 0:
+            raise ValueError(f"--deadband-hz: must be >= 0, got {deadband_hz}")
+        fleet = dsp.Fleet.from_frame(read_facilities(facilities), source=str(facilities))
+        synthetic = frequency is None
+        if synthetic:
+            syn = dsp.SyntheticFrequencyConfig(hours=synthetic_hours, seed=seed, sigma_hz=sigma_hz, tau_s=tau_s, f0_hz=nominal_hz)
+            n = int(round(synthetic_hours * 3600 / dsp.STEP_S))
+            if n < 1:
+                raise ValueError(f"--synthetic-hours: must give at least one 4-s step, got {synthetic_hours}")
+            values = dsp.synthetic_frequency(n, dsp.STEP_S, sigma_hz, tau_s, seed, nominal_hz)
+            index = pd.date_range(syn.start_utc, periods=n, freq="4s", name="timestamp")
+            trace = pd.Series(values, index=index, name="frequency_hz")
+            source = f"SYNTHETIC (Ornstein-Uhlenbeck, sigma={sigma_hz} Hz, tau={tau_s} s, seed={seed})"
+        else:
+            syn = None
+            trace = read_frequency_trace(frequency, step_s=dsp.STEP_S, gaps=gaps.value)
+            source = f"measured: {frequency}"
+        n, m = trace.size, len(fleet)
+        if out is not None and parquet and n * m > _MAX_PARQUET_ROWS:
+            raise ValueError(
+                f"dispatch.parquet would have {n * m:,} rows ({n:,} steps x {m} facilities), above "
+                f"{_MAX_PARQUET_ROWS:,}; pass --no-parquet (metrics and figure are still written) or a shorter trace"
+            )
+        beta_value = dsp.default_beta_mw_per_hz(fleet) if beta is None else beta
+        f_lo, f_hi = nominal_hz - deadband_hz, nominal_hz + deadband_hz
+        cfg = dsp.DispatchConfig(
+            frequency_source="SYNTHETIC" if synthetic else "measured",
+            frequency_file=None if synthetic else str(frequency), gaps=gaps.value, synthetic=syn,
+            facilities_file=str(facilities), n_facilities=m, method=method.value,
+            beta_mw_per_hz=float(beta_value),
+            beta_rule="given (--beta)" if beta is not None else "default: max(sum c_up, sum c_dn) / (0.1 Hz x 5 steps)",
+            nominal_hz=nominal_hz, deadband_hz=deadband_hz, f_lo_hz=f_lo, f_hi_hz=f_hi,
+        )
+        methods = [method.value] + ([m_ for m_ in dsp.METHODS if m_ != method.value] if compare else [])
+        results = {}
+        keep = out is not None and parquet
+        for name in methods:
+            results[name] = _run_with_progress(
+                dsp, trace, fleet, name, beta_value, f_lo, f_hi, synthetic,
+                keep_paths=keep and name == method.value,
+            )
+        main = results[method.value]
+        metrics = main.metrics()
+        metrics["frequency_source"] = source
+        if compare:
+            metrics["comparison"] = {
+                k: {kk: vv for kk, vv in r.metrics().items() if kk != "facilities"} for k, r in results.items()
+            }
+        files = {}
+        if out is not None:
+            out.mkdir(parents=True, exist_ok=True)
+            if parquet:
+                files["dispatch"] = str(_write_parquet(out / "dispatch.parquet", trace, main, source, synthetic))
+            files["metrics"] = str(_write_json(out / "metrics.json", metrics))
+            files["figure"] = str(_figure(out / "dispatch_comparison.png", trace, fleet, beta_value, f_lo, f_hi,
+                                          plot_hours, synthetic, methods, dsp))
+            files["config"] = str(save_toml(cfg, out / "dispatch_config.toml"))
+            metrics["files"] = files
+    if as_json:
+        print_json(metrics)
+        return
+    _print_summary(metrics, results, source, files)
+
+
+def _run_with_progress(dsp, trace, fleet, method, beta, f_lo, f_hi, synthetic, keep_paths):
+    total = trace.size * len(fleet)
+    if total < 5_000_000:
+        return dsp.simulate(trace, fleet, method, beta, f_lo, f_hi, keep_paths=keep_paths, synthetic=synthetic)
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    with Progress(TextColumn(f"{method:>9}"), BarColumn(), TextColumn("{task.percentage:>5.1f}%"),
+                  TimeRemainingColumn(), console=console, transient=True) as bar:
+        task = bar.add_task(method, total=trace.size)
+        return dsp.simulate(trace, fleet, method, beta, f_lo, f_hi, keep_paths=keep_paths, synthetic=synthetic,
+                            progress=lambda done, _total: bar.update(task, completed=done))
+
+
+def _write_parquet(path: Path, trace, result, source: str, synthetic: bool) -> Path:
+    import numpy as np
+    import pandas as pd
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    n, m = trace.size, len(result.fleet)
+    df = pd.DataFrame({
+        "timestamp": np.repeat(trace.index.to_numpy(), m),
+        "facility": pd.Categorical.from_codes(np.tile(np.arange(m), n), categories=list(result.fleet.name)),
+        "dispatch_mw": result.d_mw.reshape(-1),
+        "change_mw": result.x_mw.reshape(-1),
+        "delta_mw": np.repeat(result.delta_mw, m),
+        "frequency_hz": np.repeat(trace.to_numpy(), m),
+        "frequency_source": pd.Categorical(["SYNTHETIC" if synthetic else "measured"] * (n * m)) if n * m else [],
+    })
+    df["timestamp"] = pd.DatetimeIndex(df["timestamp"]).tz_localize("UTC") if df["timestamp"].dt.tz is None else df["timestamp"]
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    meta = dict(table.schema.metadata or {})
+    meta.update({b"gridminer.frequency_source": source.encode(), b"gridminer.method": result.method.encode(),
+                 b"gridminer.beta_mw_per_hz": repr(result.beta_mw_per_hz).encode()})
+    tmp = path.with_suffix(".parquet.tmp")
+    pq.write_table(table.replace_schema_metadata(meta), tmp)
+    tmp.replace(path)  # never leave a half-written file under the final name
+    return path
+
+
+def _write_json(path: Path, obj) -> Path:
+    import io
+    from contextlib import redirect_stdout
+
+    buf = io.StringIO()
+    with redirect_stdout(buf):
+        print_json(obj)
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(buf.getvalue(), encoding="utf-8")
+    tmp.replace(path)
+    return path
+
+
+def _figure(path: Path, trace, fleet, beta, f_lo, f_hi, plot_hours, synthetic, methods, dsp) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    k = max(1, min(trace.size, int(round(plot_hours * 3600 / dsp.STEP_S))))
+    window = trace.iloc[:k]
+    t_h = (window.index - window.index[0]).total_seconds() / 3600.0
+    order = np.argsort(-(fleet.c_up_mw + fleet.c_dn_mw), kind="stable")[:_PLOT_FACILITIES]
+    fig, axes = plt.subplots(1 + len(methods), 1, figsize=(10, 2.6 * (1 + len(methods))), sharex=True)
+    ax = axes[0]
+    ax.plot(t_h, window.to_numpy(), lw=0.8, color="k")
+    if f_hi > f_lo:
+        ax.axhspan(f_lo, f_hi, color="0.9", label="deadband")
+    ax.axhline(0.5 * (f_lo + f_hi), color="0.5", lw=0.5)
+    ax.set_ylabel("frequency [Hz]")
+    label = "SYNTHETIC frequency (Ornstein-Uhlenbeck)" if synthetic else "measured frequency"
+    ax.set_title(f"{label}; beta = {beta:.4g} MW/Hz per step; start {window.index[0]:%Y-%m-%d %H:%M} UTC")
+    for ax, name in zip(axes[1:], methods):
+        r = dsp.simulate(window, fleet, name, beta, f_lo, f_hi, keep_paths=True, synthetic=synthetic)
+        for i in order:
+            ax.plot(t_h, r.d_mw[:, i], lw=0.8, label=str(fleet.name[i]))
+        met = r.metrics()
+        ax.set_ylabel("dispatch d [MW]\n(+ Reg-Down)")
+        ax.set_title(f"{name}: mean |Δ-Σx| {met['tracking_error_mean_mw']:.3g} MW, "
+                     f"{met['facilities_moved_mean']:.3g} facilities moved per step, Jain {met['fairness_jain']:.3f}",
+                     fontsize=9)
+        ax.axhline(0, color="0.5", lw=0.5)
+    axes[1].legend(fontsize=7, ncol=4, loc="upper right",
+                   title=None if len(fleet) <= _PLOT_FACILITIES else f"largest {_PLOT_FACILITIES} of {len(fleet)}")
+    axes[-1].set_xlabel("hours from start")
+    fig.tight_layout()
+    tmp = path.with_name(path.stem + ".tmp.png")
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(path)
+    return path
+
+
+def _print_summary(metrics, results, source, files) -> None:
+    from rich.table import Table
+
+    table = Table(title=f"dispatch over {metrics['hours']:.4g} h, {metrics['n_facilities']} facilities — {source}")
+    table.add_column("metric")
+    for name in results:
+        table.add_column(name, justify="right")
+    rows = [
+        ("tracking error, mean [MW]", "tracking_error_mean_mw", "{:.4g}"),
+        ("tracking error [MWh]", "tracking_error_mwh", "{:.4g}"),
+        ("time saturated, hours", "time_saturated_h", "{:.4g}"),
+        ("energy up [MWh]", "energy_up_mwh", "{:.4g}"),
+        ("energy down [MWh]", "energy_dn_mwh", "{:.4g}"),
+        ("deployment rate up", "deployment_rate_up", "{:.4f}"),
+        ("deployment rate down", "deployment_rate_dn", "{:.4f}"),
+        ("facilities moved / step", "facilities_moved_mean", "{:.3g}"),
+        ("movement [MW]", "movement_mw", "{:.4g}"),
+        ("Jain fairness", "fairness_jain", "{:.4f}"),
+    ]
+    all_m = {k: (metrics if k == metrics["method"] else r.metrics()) for k, r in results.items()}
+    for label, key, fmt in rows:
+        table.add_row(label, *(fmt.format(all_m[k][key]) for k in results))
+    console.print(table)
+    for kind, p in files.items():
+        console.print(f"{kind}: {p}")

@@ -1,0 +1,88 @@
+"""``gridminer dispatch`` end to end on small inputs (synthetic and measured-format traces)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner
+
+from gridminer.cli import app
+from gridminer.config import load_toml
+from gridminer.dispatch import DispatchConfig, Fleet, simulate
+
+FLEET = ("name,c_up_mw,c_dn_mw,ramp_up_mw_per_s,ramp_dn_mw_per_s\n"
+         "A,10,5,0.5,0.2\nB,20,20,1,1\nC,0,15,0,0.3\n")
+
+
+@pytest.fixture()
+def fleet_csv(tmp_path):
+    p = tmp_path / "fleet.csv"
+    p.write_text(FLEET)
+    return p
+
+
+def test_cli_synthetic_writes_all_outputs_labelled(tmp_path, fleet_csv):
+    out = tmp_path / "run"
+    res = CliRunner().invoke(app, ["dispatch", "--facilities", str(fleet_csv), "--method", "sparse",
+                                   "--synthetic-hours", "0.5", "--deadband-hz", "0.036", "--out", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    met = json.loads(res.stdout)
+    assert met["frequency_source"].startswith("SYNTHETIC") and met["synthetic_frequency"] is True
+    assert met["method"] == "sparse" and set(met["comparison"]) == {"sparse", "equitable"}
+    assert set(met["facilities"]) == {"A", "B", "C"}
+    assert met["facilities"]["A"]["deployment_rate_up"] <= 0 <= met["facilities"]["A"]["deployment_rate_dn"]
+    assert met["f_lo_hz"] == pytest.approx(59.964) and met["f_hi_hz"] == pytest.approx(60.036)
+    for f in ("dispatch.parquet", "metrics.json", "dispatch_comparison.png", "dispatch_config.toml"):
+        assert (out / f).stat().st_size > 0
+    df = pd.read_parquet(out / "dispatch.parquet")
+    assert list(df.columns) == ["timestamp", "facility", "dispatch_mw", "change_mw", "delta_mw",
+                                "frequency_hz", "frequency_source"]
+    assert len(df) == 450 * 3 and (df["frequency_source"] == "SYNTHETIC").all()
+    meta = pq.read_schema(out / "dispatch.parquet").metadata
+    assert meta[b"gridminer.frequency_source"].startswith(b"SYNTHETIC")
+    cfg = load_toml(DispatchConfig, out / "dispatch_config.toml")
+    assert cfg.frequency_source == "SYNTHETIC" and cfg.synthetic.hours == 0.5 and cfg.method == "sparse"
+    # rerunning the library with the saved config reproduces the written dispatch
+    from gridminer.dispatch import synthetic_frequency
+
+    fleet = Fleet.from_frame(pd.read_csv(fleet_csv))
+    f = synthetic_frequency(450, seed=cfg.synthetic.seed, sigma_hz=cfg.synthetic.sigma_hz, tau_s=cfg.synthetic.tau_s)
+    r = simulate(f, fleet, cfg.method, cfg.beta_mw_per_hz, cfg.f_lo_hz, cfg.f_hi_hz)
+    np.testing.assert_array_equal(df["dispatch_mw"].to_numpy(), r.d_mw.reshape(-1))
+    assert json.loads((out / "metrics.json").read_text())["tracking_error_mwh"] == pytest.approx(
+        r.metrics()["tracking_error_mwh"])
+
+
+def test_cli_measured_trace_and_errors(tmp_path, fleet_csv):
+    t = pd.date_range("2024-07-01 00:59:00", periods=60, freq="2s", tz="UTC")
+    f = 60 + 0.02 * np.sin(np.arange(60) / 5)
+    trace = tmp_path / "f.csv"
+    pd.DataFrame({"timestamp": [x.isoformat() for x in t], "frequency_hz": f}).to_csv(trace, index=False)
+    res = CliRunner().invoke(app, ["dispatch", "--frequency", str(trace), "--facilities", str(fleet_csv),
+                                   "--beta", "50", "--json"])
+    assert res.exit_code == 0, res.output
+    met = json.loads(res.stdout)
+    assert met["frequency_source"] == f"measured: {trace}" and met["synthetic_frequency"] is False
+    assert met["steps"] == 30 and met["episodes"] == 2  # 00:59-01:00 and 01:00-01:01
+    assert met["beta_mw_per_hz"] == 50
+    # bad facility file: exit 2 and a message naming file and line
+    bad = tmp_path / "bad.csv"
+    bad.write_text(FLEET.replace("B,20,20", "B,-20,20"))
+    res = CliRunner().invoke(app, ["dispatch", "--facilities", str(bad)])
+    assert res.exit_code == 2
+    text = " ".join(res.output.split())  # rich wraps long lines
+    assert "bad.csv, line 3: field 'c_up_mw' must be >= 0" in text
+    # gap in the trace: error by default, filled with --gaps interpolate
+    gap = tmp_path / "gap.csv"
+    keep = np.r_[0:10, 20:60]
+    pd.DataFrame({"timestamp": [t[i].isoformat() for i in keep], "frequency_hz": f[keep]}).to_csv(gap, index=False)
+    res = CliRunner().invoke(app, ["dispatch", "--frequency", str(gap), "--facilities", str(fleet_csv)])
+    assert res.exit_code == 2 and "gap of 22 s" in " ".join(res.output.split())
+    res = CliRunner().invoke(app, ["dispatch", "--frequency", str(gap), "--facilities", str(fleet_csv),
+                                   "--gaps", "interpolate", "--json", "--no-compare"])
+    assert res.exit_code == 0, res.output
+    assert "comparison" not in json.loads(res.stdout)
