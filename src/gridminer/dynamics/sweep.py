@@ -2,7 +2,8 @@
 
 For every (beta, loss) pair the three scenarios are run with the same beta and loss, and the
 recovery times are compared. ``ranking_<band>`` is True when
-``recovery(miners) < recovery(fast_10x) < recovery(existing)`` strictly, counting "not
+``recovery(miners) < recovery(fast_10x) < recovery(existing)``, each by at least a margin
+(1 s by default), counting "not
 recovered within the run" as infinitely late (two runs that both never recover are a tie, so
 the ranking does not hold).
 """
@@ -72,11 +73,17 @@ def sweep(scenarios: dict, beta_mw_per_hz, loss_mw, *, simulate=None) -> pd.Data
     return df
 
 
-def ranking_table(df: pd.DataFrame) -> pd.DataFrame:
+def _before(a: float, b: float, margin: float) -> bool:
+    """``a`` recovers earlier than ``b`` by ``margin`` (never recovering = infinitely late)."""
+    return bool(np.isfinite(a) and a + margin <= b)
+
+
+def ranking_table(df: pd.DataFrame, margin_s: float = 1.0) -> pd.DataFrame:
     """Per (beta, loss): recovery times of the three scenarios side by side and whether the
     ranking miners < fast_10x < existing holds, for each band (``ranking_0036``,
     ``ranking_001``), and ``miners_gain_s_<band>`` = recovery(fast_10x) - recovery(miners) [s]
-    (inf when only the miners recover, NaN when they do not)."""
+    (inf when only the miners recover, NaN when they do not). The ranking holds only when
+    each gap is at least ``margin_s`` seconds (near-ties are not counted as an advantage)."""
     out = []
     for (beta, loss), g in df.groupby(["beta_mw_per_hz", "loss_mw"], sort=True):
         r = g.set_index("scenario")
@@ -86,7 +93,7 @@ def ranking_table(df: pd.DataFrame) -> pd.DataFrame:
             late = [np.inf if np.isnan(v) else v for v in vals]
             for n, v in zip(_ORDER, vals):
                 row[f"{n}_s_{band}"] = v
-            row[f"ranking_{band}"] = bool(late[0] < late[1] < late[2])
+            row[f"ranking_{band}"] = bool(_before(late[0], late[1], margin_s) and _before(late[1], late[2], margin_s))
             # seconds the miners gain over ten-times-faster regulation (inf: only they recover)
             row[f"miners_gain_s_{band}"] = late[1] - late[0] if np.isfinite(late[0]) else np.nan
         out.append(row)

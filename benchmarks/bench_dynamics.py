@@ -1,0 +1,76 @@
+"""Benchmark of the frequency-dynamics SFR backend.
+
+    python benchmarks/bench_dynamics.py [--quick]
+
+Rows (median of repeats, after a warm-up run that compiles the numba kernels):
+
+* ``sfr 120 s, numba`` -- one default scenario (miners: two resources, 3 governor classes,
+  dt = 10 ms, 12,000 RK4 steps, 30 AGC steps through gridminer.dispatch);
+* ``sfr 120 s, python`` -- the *same* kernel run as plain Python (``_integrate.py_func``):
+  the baseline, measured in the same run;
+* ``sweep 7 x 7 x 3`` -- the default beta x loss sweep (147 runs).
+
+The ratio column is baseline time / row time (higher is faster).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+
+def _timeit(fn, repeat):
+    ts = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t)
+    return statistics.median(ts)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer repeats, smaller sweep")
+    args = ap.parse_args(argv)
+
+    from gridminer.dynamics import sfr
+    from gridminer.dynamics.scenario import default_scenarios
+    from gridminer.dynamics.sweep import sweep
+
+    scs = default_scenarios()
+    sc = scs["miners"]
+    sfr.simulate_sfr(sc)  # compile
+    rep = 5 if args.quick else 20
+    t_numba = _timeit(lambda: sfr.simulate_sfr(sc), rep)
+
+    compiled = sfr._integrate
+    try:
+        # plain-Python baseline: the same kernel and derivative, uncompiled
+        orig_deriv = sfr._deriv
+        sfr._integrate = compiled.py_func
+        sfr._integrate.__globals__["_deriv"] = orig_deriv.py_func
+        t_py = _timeit(lambda: sfr.simulate_sfr(sc), 1 if args.quick else 2)
+    finally:
+        sfr._integrate.__globals__["_deriv"] = orig_deriv
+        sfr._integrate = compiled
+
+    betas = [500, 2000, 5000] if args.quick else [250, 500, 1000, 1500, 2000, 3000, 5000]
+    losses = [300, 477.3, 1000] if args.quick else [200, 300, 477.3, 600, 800, 1000, 1350.5]
+    t_sweep = _timeit(lambda: sweep(scs, betas, losses), 1 if args.quick else 3)
+    n_runs = len(betas) * len(losses) * 3
+
+    rows = [
+        ("sfr 120 s, python (baseline)", t_py, 1.0),
+        ("sfr 120 s, numba", t_numba, t_py / t_numba),
+        (f"sweep {len(betas)} x {len(losses)} x 3 = {n_runs} runs", t_sweep, t_py * n_runs / t_sweep),
+    ]
+    print(f"{'case':42s} {'time [ms]':>12s} {'ratio vs python':>16s}")
+    for name, t, ratio in rows:
+        print(f"{name:42s} {t * 1e3:12.2f} {ratio:16.1f}")
+    print(f"goal: SFR 120-s scenario < 50 ms -> {'met' if t_numba < 0.05 else 'NOT met'} "
+          f"({t_numba * 1e3:.2f} ms; {t_numba / 120 * 1e3:.3f} ms per simulated second)")
+
+
+if __name__ == "__main__":
+    main()
