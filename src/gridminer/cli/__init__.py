@@ -45,6 +45,7 @@ def _register() -> None:
     app.add_typer(mining.app, name="mining")
     from gridminer.cli import simulate; app.add_typer(simulate.app, name="simulate")  # noqa: E702
     from gridminer.cli import dispatch; app.command("dispatch")(dispatch.dispatch)  # noqa: E702
+    from gridminer.cli import reproduce; app.command("reproduce")(reproduce.reproduce)  # noqa: E702
 
 
 _register()

@@ -1,0 +1,283 @@
+"""The numbers behind the paper's tables and figures, computed from the hourly table.
+
+Each function returns plain numbers (dicts / DataFrames) that :mod:`~gridminer.casestudy.figures`
+plots and :mod:`~gridminer.casestudy.report` and ``results.json`` print. The paper's stated
+values are kept in :data:`PAPER` so every output can stand next to them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from gridminer import mining, participation
+from gridminer.casestudy.deployment import DeploymentRates
+from gridminer.casestudy.market import PRODUCTS, select_period
+from gridminer.casestudy.strategies import realised_worth
+from gridminer.casestudy.worth import Economics, choice_grid, expected_worth
+
+__all__ = [
+    "PAPER",
+    "table1",
+    "table2",
+    "share_hours_above",
+    "exceedance",
+    "potential_profit",
+    "profit_margin_example",
+    "choice_grids",
+    "hour_vs_month_separation",
+    "capacity_by_hour",
+]
+
+#: Numbers stated in the paper (arXiv 2303.09081), with where they are stated.
+PAPER = {
+    "table1": {
+        "REGUP": {"mean_price_usd_per_mw": 21.67, "mean_procured_mw": 359, "deployment_rate": 0.16},
+        "REGDN": {"mean_price_usd_per_mw": 8.46, "mean_procured_mw": 348, "deployment_rate": 0.25},
+        "RRS": {"mean_price_usd_per_mw": 20.31, "mean_procured_mw": 2863, "deployment_rate": 0.0},
+        "NSPIN": {"mean_price_usd_per_mw": 22.49, "mean_procured_mw": 3895, "deployment_rate": 0.0},
+    },
+    "table2_mwh_per_btc": {"Antminer S19 XP": 147.0, "Antminer S19j Pro": 202.0},
+    "share_regup_above_100_2019_2022": 0.023,
+    "mean_potential_profit_after_feb2021_usd_per_mw": 165.0,
+    "annual_profit_10mw_usd": 6e6,
+    "regup_june_he10_2022_mw": 629,
+}
+
+_PRODUCT_COL = {p: f"{p.lower()}_usd_per_mw" for p in PRODUCTS}
+
+
+def table1(hourly: pd.DataFrame, deployment: DeploymentRates | None, year: int = 2022) -> dict:
+    """Table I (ERCOT AS market summary for ``year``), each cell with its source.
+
+    Parameters
+    ----------
+    hourly : DataFrame
+        Case-study table covering ``year`` (all products).
+    deployment : DeploymentRates or None
+        Rates for the rows of ``hourly`` in ``year`` (measured or assumed); ``None`` = unknown.
+    year : int
+        Local calendar year.
+
+    Returns
+    -------
+    dict
+        Per product: ``mean_price_usd_per_mw``, ``mean_procured_mw``, ``deployment_rate``
+        (values or ``None``), ``source`` (per field) and ``paper`` (the paper's values).
+    """
+    sel = hourly[hourly["year"] == year]
+    out = {}
+    for p in ("REGUP", "REGDN", "RRS", "NSPIN"):
+        col = _PRODUCT_COL[p]
+        vals = sel[col].dropna() if col in sel else pd.Series(dtype=float)
+        price = round(float(vals.mean()), 2) if len(vals) else None
+        src_price = (f"computed: mean of {len(vals)} hourly DAM clearing prices, {year}" if price is not None
+                     else f"missing: series ercot_as_prices product {p} for {year}")
+        proc_col = f"procured_{p.lower()}_mw"
+        if proc_col in sel and sel[proc_col].notna().any():
+            procured = round(float(sel[proc_col].mean()), 1)
+            src_proc = f"computed: mean of {int(sel[proc_col].notna().sum())} hourly procured quantities, {year}"
+        else:
+            procured = None
+            src_proc = (f"not in the public record used here (series ercot_as_procured/ercot_as_plan for {year} "
+                        f"missing); paper states {PAPER['table1'][p]['mean_procured_mw']} MW")
+        if p in ("REGUP", "REGDN") and deployment is not None:
+            rate = deployment.mean_up if p == "REGUP" else deployment.mean_dn
+            rate = round(rate, 4)
+            src_rate = ("computed: mean deployed/procured, " + str(year)) if deployment.source == "measured" else (
+                f"assumption ({deployment.source}): {deployment.description}")
+        else:
+            rate = None
+            src_rate = ("not computed: no deployment series for RRS/NSPIN; paper states ≈ 0 %" if p in ("RRS", "NSPIN")
+                        else "missing: deployment unknown")
+        out[p] = {
+            "mean_price_usd_per_mw": price,
+            "mean_procured_mw": procured,
+            "deployment_rate": rate,
+            "source": {"mean_price_usd_per_mw": src_price, "mean_procured_mw": src_proc, "deployment_rate": src_rate},
+            "paper": PAPER["table1"][p],
+        }
+    return out
+
+
+def table2(machines: dict[str, float], difficulty: float = 39.35e12, subsidy_btc: float = 6.25) -> dict:
+    """Table II: energy per BTC [MWh/BTC] per machine in both hash conventions.
+
+    Parameters
+    ----------
+    machines : dict
+        Machine name -> efficiency [J/TH].
+    difficulty : float
+        Network difficulty D (paper: 39.35e12, early 2023).
+    subsidy_btc : float
+        Block subsidy [BTC/block] (6.25 before the April 2024 halving).
+    """
+    out = {}
+    for name, eff in machines.items():
+        out[name] = {
+            "efficiency_j_per_th": float(eff),
+            "paper": round(float(mining.energy_per_btc_mwh(eff, difficulty, subsidy_btc=subsidy_btc, convention="paper")), 2),
+            "exact": round(float(mining.energy_per_btc_mwh(eff, difficulty, subsidy_btc=subsidy_btc, convention="exact")), 2),
+            "paper_stated": PAPER["table2_mwh_per_btc"].get(name),
+        }
+    return out
+
+
+def _periods(hourly: pd.DataFrame, col: str) -> dict[str, pd.Series]:
+    s = hourly[col]
+    ok = s.notna()
+    years = sorted(hourly.loc[ok, "year"].unique())
+    out = {}
+    if ok.any():
+        y = hourly["year"]
+        if {2019, 2020, 2021, 2022} <= set(years):
+            out["2019-2022"] = s[(y >= 2019) & (y <= 2022) & ok]
+        out[f"{years[0]}-{years[-1]}"] = s[ok]
+        for yr in years:
+            out[str(yr)] = s[(y == yr) & ok]
+    return out
+
+
+def share_hours_above(hourly: pd.DataFrame, thresholds) -> dict:
+    """Share of hours with price above each threshold, per product and period.
+
+    Returns
+    -------
+    dict
+        ``{product: {str(threshold): {period: share}}}``; periods are "2019-2022" (when all
+        four years are present), the product's full span and each year.
+    """
+    out = {}
+    for p in PRODUCTS:
+        col = _PRODUCT_COL[p]
+        if col not in hourly or hourly[col].notna().sum() == 0:
+            continue
+        per = _periods(hourly, col)
+        out[p] = {f"{t:g}": {k: float((v > t).mean()) for k, v in per.items()} for t in thresholds}
+    return out
+
+
+def exceedance(hourly: pd.DataFrame, thresholds) -> pd.DataFrame:
+    """P(price > x) for Reg-Up and Reg-Down over the rows of ``hourly`` (index thresholds)."""
+    t = np.asarray(thresholds, float)
+    data = {}
+    for p in ("REGUP", "REGDN"):
+        v = hourly[_PRODUCT_COL[p]].dropna().to_numpy()
+        data[p] = (v[None, :] > t[:, None]).mean(axis=1) if v.size else np.full(t.size, np.nan)
+    return pd.DataFrame(data, index=pd.Index(t, name="threshold_usd_per_mw"))
+
+
+def potential_profit(hourly: pd.DataFrame, econ: Economics, deployment: DeploymentRates, split: str = "2021-02-01") -> dict:
+    """Potential profit R*/C = max(w_up, w_dn, 0) per hour (Eq. max_reward) before/after ``split``.
+
+    The hour's realised prices and BTC price enter w (the paper's exhaustive search over the
+    record); deployment is the expected rate. Also returns the whole-period summary.
+
+    Returns
+    -------
+    dict
+        ``values``: label -> per-hour array [$/MW]; ``stats``: label -> ``hours``,
+        ``share_positive``, ``mean_usd_per_mw`` (all hours), ``mean_positive_usd_per_mw``,
+        ``median_positive_usd_per_mw``.
+    """
+    wu, wd, _ = realised_worth(hourly, econ, deployment)
+    r = np.asarray(participation.max_reward(wu, wd, 1.0), float)
+    cut = pd.Timestamp(split).tz_localize("America/Chicago")
+    before = hourly.index < cut
+    labels = {f"before {split[:7]}": before, f"from {split[:7]}": ~before, "all": np.ones(len(r), bool)}
+    values, stats = {}, {}
+    for k, m in labels.items():
+        v = r[m]
+        pos = v[v > 0]
+        values[k] = v
+        stats[k] = {
+            "hours": int(v.size),
+            "share_positive": float((v > 0).mean()) if v.size else None,
+            "mean_usd_per_mw": float(v.mean()) if v.size else None,
+            "mean_positive_usd_per_mw": float(pos.mean()) if pos.size else None,
+            "median_positive_usd_per_mw": float(np.median(pos)) if pos.size else None,
+        }
+    return {"values": values, "stats": stats}
+
+
+def profit_margin_example(hourly: pd.DataFrame, econ: Economics, deployment: DeploymentRates, start: str, end: str) -> pd.DataFrame:
+    """Fig. profit_margin_example data: Reg-Up price vs the expected loss of mining profit.
+
+    The loss is the non-price term of Eq. w_up with the sign flipped,
+    ``−ρ (E[ε_up] + 1{ρ<0})`` [$/MW], with the hour's realised ρ and the expected deployment.
+    """
+    from gridminer.casestudy.worth import rate_of_return
+
+    rows = (hourly["local_date"] >= pd.Timestamp(start)) & (hourly["local_date"] < pd.Timestamp(end))
+    sel = hourly.loc[rows]
+    if sel.empty:
+        return pd.DataFrame(columns=["regup_usd_per_mw", "expected_loss_usd_per_mw"])
+    rho = rate_of_return(sel, econ)
+    eps = deployment.expected_up[np.asarray(rows)]
+    loss = -(np.asarray(participation.worth_up(0.0, rho, eps), float))
+    return pd.DataFrame({"regup_usd_per_mw": sel["regup_usd_per_mw"].to_numpy(), "expected_loss_usd_per_mw": loss},
+                        index=sel.index.tz_convert("America/Chicago"))
+
+
+def choice_grids(hourly: pd.DataFrame, deployment: DeploymentRates, econ: Economics, btc_scenarios) -> dict:
+    """Month × hour optimal-choice grids (in-sample) for historical BTC and each fixed BTC price.
+
+    Returns
+    -------
+    dict
+        Label -> DataFrame of choice codes (see :func:`~gridminer.casestudy.worth.choice_grid`).
+    """
+    out = {"Historical BTC": choice_grid(expected_worth(hourly, econ, deployment, "in_sample"))}
+    for b in btc_scenarios:
+        e = Economics(btc_price_usd=float(b), mwh_per_btc=econ.mwh_per_btc, efficiency_j_per_th=econ.efficiency_j_per_th,
+                      electricity_usd_per_mwh=econ.electricity_usd_per_mwh,
+                      electricity_adder_usd_per_mwh=econ.electricity_adder_usd_per_mwh, convention=econ.convention)
+        out[f"${b / 1000:,.0f}k/BTC"] = choice_grid(expected_worth(hourly, e, deployment, "in_sample"))
+    return out
+
+
+def hour_vs_month_separation(grid: pd.DataFrame) -> dict:
+    """How well hour of day vs month separates Reg-Up from Reg-Down among participating cells.
+
+    Purity by hour = share of participating cells whose choice is the majority choice of
+    their hour of day; purity by month likewise with the month. The paper's finding (b)
+    -- time of day is the key separating factor -- holds when ``purity_by_hour`` exceeds
+    ``purity_by_month`` and both products occur.
+    """
+    g = grid.stack()
+    g = g[g.isin([1, 2])]
+    if g.empty:
+        return {"cells": 0, "purity_by_hour": None, "purity_by_month": None, "both_products": False,
+                "regdn_hours": [], "regup_hours": []}
+    hours = g.index.get_level_values(1)
+    months = pd.Index([p.month for p in g.index.get_level_values(0)])
+
+    def purity(key):
+        df = pd.DataFrame({"k": np.asarray(key), "c": g.to_numpy()})
+        counts = df.groupby(["k", "c"]).size().unstack(fill_value=0)
+        return float(counts.max(axis=1).sum() / counts.to_numpy().sum()), counts
+
+    ph, ch = purity(hours)
+    pm, _ = purity(months)
+    maj = ch.idxmax(axis=1)
+    return {
+        "cells": int(g.size),
+        "purity_by_hour": ph,
+        "purity_by_month": pm,
+        "both_products": bool((g == 1).any() and (g == 2).any()),
+        "regdn_hours": sorted(int(h) for h in maj.index[maj == 2]),
+        "regup_hours": sorted(int(h) for h in maj.index[maj == 1]),
+    }
+
+
+def capacity_by_hour(hourly: pd.DataFrame, deployment: DeploymentRates) -> tuple[pd.DataFrame, bool]:
+    """Fig. capacity_deployed data: hourly means of procured and deployed (or the assumed rates)."""
+    cols = ["procured_regup_mw", "deployed_regup_mw", "procured_regdn_mw", "deployed_regdn_mw"]
+    if deployment.source == "measured" and all(c in hourly and hourly[c].notna().any() for c in cols):
+        return hourly.groupby("hour")[cols].mean().reindex(range(24)), True
+    return pd.DataFrame({"rate_up": deployment.by_hour_up, "rate_dn": deployment.by_hour_dn}, index=pd.Index(range(24), name="hour")), False
+
+
+def analysis_period(hourly: pd.DataFrame, start: str, end: str) -> pd.DataFrame:
+    """Rows of the analysis span with both regulation prices (alias of ``select_period``)."""
+    return select_period(hourly, start, end)

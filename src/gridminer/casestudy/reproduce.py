@@ -1,0 +1,537 @@
+"""The paper's case study end to end: store -> every table and figure -> report.
+
+:func:`run` is what ``gridminer reproduce`` calls. Stages (each with a progress bar):
+
+1. **data** -- :func:`load_inputs`: the *only* place that reads data. ``--data DIR`` is
+   imported into the store first (:func:`gridminer.data.import_paths`); then each series is
+   read with :func:`gridminer.data.load`. When the store lacks the AS prices it tries the
+   data layer's fetch, and stops with :class:`MissingDataError` (naming ``--data DIR`` and
+   ``--demo``) when that is impossible. ``demo=True`` uses
+   :func:`gridminer.casestudy.demo.synthetic_market` instead, and everything is stamped
+   "SYNTHETIC DATA".
+2. **tables** -- Table I, Table II, shares of hours above price thresholds.
+3. **worth** -- potential profit (Fig. max_reward), Fig. profit_margin_example, the choice
+   grids for historical / fixed BTC (Fig. choices_BTC_scenarios).
+4. **sweeps** -- Figs. profit_per_BTC_and_energy and _and_electricity_price.
+5. **backtest** -- all strategies, every year.
+6. **figures**, 7. **report** -- ``OUT/figures/*.png|svg``, ``OUT/report.html``,
+   ``OUT/results.json`` (keys in ``docs/results_keys.md``) and ``OUT/config.toml``.
+
+A figure whose inputs are missing is replaced by a placeholder naming the missing series
+and span, and the report says so; the rest still renders.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from contextlib import nullcontext
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from pydantic import Field, field_validator
+
+from gridminer.config import Config, save_toml
+
+__all__ = ["ReproduceConfig", "MissingDataError", "load_inputs", "run", "RESULTS_VERSION"]
+
+#: Version of the results.json layout (bump on any incompatible key change).
+RESULTS_VERSION = 1
+
+_SERIES = ("ercot_as_prices", "ercot_dam_spp", "btc_price", "btc_difficulty", "ercot_as_procured", "ercot_as_plan",
+           "ercot_regulation_deployed")
+
+
+class MissingDataError(ValueError):
+    """The store lacks data the case study needs and it could not be fetched."""
+
+
+class ReproduceConfig(Config):
+    """Settings of ``gridminer reproduce`` (saved resolved as ``OUT/config.toml``).
+
+    Defaults are the paper's case-study assumptions: Jan 2019 – Dec 2022, fixed
+    150 MWh/BTC, electricity 5 ¢/kWh, historical BTC, scenarios $20k and $100k, sweeps
+    $20k–$100k, Table I year 2022, Table II at difficulty 39.35e12 and 6.25 BTC/block.
+    """
+
+    data_dir: str | None = Field(None, description="folder imported into the store before running")
+    store: str | None = Field(None, description="store folder (default: $GRIDMINER_STORE or the user cache)")
+    demo: bool = Field(False, description="run on the seeded SYNTHETIC market instead of the store")
+    fetch: bool = Field(True, description="download missing series with the data layer's fetch")
+    seed: int = 2023
+    start: str = Field("2019-01-01", description="analysis span start (local operating day, inclusive)")
+    end: str = Field("2023-01-01", description="analysis span end (exclusive)")
+    split: str = Field("2021-02-01", description="before/after split of Fig. max_reward")
+    table1_year: int = 2022
+    capacity_mw: float = Field(10.0, gt=0, description="facility capacity for the backtest [MW]")
+    btc_price_usd: float | None = Field(None, description="fixed BTC price; unset = historical")
+    mwh_per_btc: float = Field(150.0, gt=0)
+    electricity_usd_per_mwh: float = Field(50.0, description="flat electricity price [$/MWh] (5 ¢/kWh)")
+    electricity_source: str = Field("flat", description="'flat' or 'dam' (hourly DAM price at settlement_point)")
+    settlement_point: str = "HB_HUBAVG"
+    deployment: str = Field("auto", description="auto | measured | paper_2022_flat | flat")
+    eps_up: float = Field(-0.16, le=0, ge=-1)
+    eps_dn: float = Field(0.25, ge=0, le=1)
+    scenario_btc_usd: list[float] = [20000.0, 100000.0]
+    sweep_btc_usd: list[float] = [float(x) for x in range(20000, 100001, 5000)]
+    sweep_mwh_per_btc: list[float] = [100.0, 150.0, 200.0, 250.0]
+    sweep_electricity_usd_per_mwh: list[float] = [30.0, 50.0, 70.0, 100.0]
+    price_thresholds_usd_per_mw: list[float] = [5.0, 10.0, 25.0, 50.0, 100.0, 250.0, 500.0, 1000.0, 5000.0]
+    machines: dict[str, float] = {"Antminer S19 XP": 21.5, "Antminer S19j Pro": 29.5}
+    table2_difficulty: float = 39.35e12
+    table2_subsidy_btc: float = 6.25
+    example_start: str = "2022-06-28"
+    example_end: str = "2022-07-03"
+    window_days: int = Field(28, ge=1)
+    min_days: int = Field(7, ge=1)
+    cvar_alpha: float = Field(0.9, gt=0, lt=1)
+    risk_aversion: float = Field(0.5, ge=0)
+    cvar_step: float = Field(0.1, gt=0, le=1)
+
+    @field_validator("electricity_source")
+    @classmethod
+    def _elec(cls, v):
+        if v not in ("flat", "dam"):
+            raise ValueError("must be 'flat' or 'dam'")
+        return v
+
+    @field_validator("deployment")
+    @classmethod
+    def _dep(cls, v):
+        if v not in ("auto", "measured", "paper_2022_flat", "flat"):
+            raise ValueError("must be one of auto, measured, paper_2022_flat, flat")
+        return v
+
+
+# ------------------------------------------------------------------------------------ data
+def load_inputs(cfg: ReproduceConfig, *, console=None, progress: bool = False) -> tuple[dict, dict]:
+    """Read every series the case study uses (the single data-access point of the pipeline).
+
+    Returns
+    -------
+    frames : dict
+        Series name -> DataFrame in :func:`gridminer.data.load` shape (absent series omitted).
+    info : dict
+        ``synthetic`` (bool), ``store`` (path or None), ``imported`` (files), ``absent``
+        (series not in the store), ``fetched`` (series downloaded).
+
+    Raises
+    ------
+    MissingDataError
+        No AS prices in the store and they could not be fetched.
+    """
+    if cfg.demo:
+        from gridminer.casestudy.demo import synthetic_market
+
+        return synthetic_market(cfg.seed, cfg.start, cfg.end), {"synthetic": True, "store": None, "imported": [],
+                                                                "absent": [], "fetched": []}
+    from gridminer import data
+
+    info = {"synthetic": False, "store": None, "imported": [], "absent": [], "fetched": []}
+    if cfg.data_dir is not None:
+        if not Path(cfg.data_dir).exists():
+            raise FileNotFoundError(f"--data {cfg.data_dir}: no such folder")
+        rep = data.import_paths([cfg.data_dir], store=cfg.store, progress=progress, console=console)
+        info["imported"] = [r.get("source") for r in getattr(rep, "imported", [])]
+    info["store"] = str(data.store_path(cfg.store)) if hasattr(data, "store_path") else cfg.store
+    frames = {}
+    for series in _SERIES:
+        try:
+            frames[series] = data.load(series, store=cfg.store)
+        except LookupError:
+            info["absent"].append(series)
+    if "ercot_as_prices" not in frames:
+        offline = os.environ.get("GRIDMINER_OFFLINE", "") not in ("", "0")
+        if cfg.fetch and not offline and hasattr(data, "fetch"):
+            for series in ("ercot_as_prices", "btc_price", "btc_difficulty", "ercot_dam_spp"):
+                if series in frames:
+                    continue
+                try:
+                    data.fetch(series, cfg.start, cfg.end, store=cfg.store)
+                    frames[series] = data.load(series, store=cfg.store)
+                    info["fetched"].append(series)
+                    info["absent"].remove(series)
+                except Exception as exc:  # noqa: BLE001 - any failure to fetch ends in the same advice
+                    if series == "ercot_as_prices":
+                        raise MissingDataError(_no_data_message(cfg, f"fetching it failed: {exc}")) from exc
+        else:
+            why = "fetching is disabled (--no-fetch or GRIDMINER_OFFLINE)" if (not cfg.fetch or offline) else "no fetcher"
+            raise MissingDataError(_no_data_message(cfg, why))
+    return frames, info
+
+
+def _no_data_message(cfg: ReproduceConfig, why: str) -> str:
+    return (
+        f"the store{' at ' + cfg.store if cfg.store else ''} has no ERCOT ancillary-service prices "
+        f"(series ercot_as_prices) and {why}. Import the public data with "
+        f"`gridminer reproduce --data DIR` (e.g. --data ../shared/data), or try the tool on a "
+        f"synthetic market with `gridminer reproduce --demo`."
+    )
+
+
+# ------------------------------------------------------------------------------------ helpers
+def _span(frames: dict, hourly: pd.DataFrame) -> dict:
+    from gridminer.casestudy.market import span_of
+
+    out = {}
+    for series, df in frames.items():
+        if not len(df):
+            continue
+        tcol = "interval_start_utc" if "interval_start_utc" in df else "date"
+        t = pd.to_datetime(df[tcol], utc=True)
+        entry = {"first": t.min().isoformat(), "last": t.max().isoformat(), "rows": int(len(df))}
+        if "product" in df:
+            entry["products"] = {
+                str(p): {"first": g.min().isoformat(), "last": g.max().isoformat(), "rows": int(g.size)}
+                for p, g in t.groupby(df["product"].astype(str).to_numpy())
+            }
+        out[series] = entry
+    out["hourly_table"] = {c: span_of(hourly, c) for c in ("regup_usd_per_mw", "regdn_usd_per_mw", "dam_usd_per_mwh",
+                                                           "btc_price_usd", "difficulty", "procured_regup_mw",
+                                                           "deployed_regup_mw")}
+    for missing in _SERIES:
+        if missing not in out:
+            out[missing] = {"available": False, "rows": 0}
+    return out
+
+
+def _finite(obj):
+    if isinstance(obj, dict):
+        return {str(k): _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    if isinstance(obj, np.ndarray):
+        return _finite(obj.tolist())
+    return obj
+
+
+class _Stages:
+    """One rich progress bar per stage (or nothing when disabled)."""
+
+    def __init__(self, names, console=None, enabled=True):
+        self.names = list(names)
+        self.enabled = enabled
+        self.console = console
+        self.times: dict[str, float] = {}
+        self._p = None
+
+    def __enter__(self):
+        if self.enabled:
+            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+            self._p = Progress(TextColumn("[bold]{task.description:<10}"), BarColumn(), TextColumn("{task.fields[msg]}"),
+                               TimeElapsedColumn(), console=self.console)
+            self._p.__enter__()
+            self._tasks = {n: self._p.add_task(n, total=1, start=False, msg="") for n in self.names}
+        return self
+
+    def __exit__(self, *exc):
+        if self._p is not None:
+            self._p.__exit__(*exc)
+        return False
+
+    def stage(self, name, msg=""):
+        stages = self
+
+        class _S:
+            def __enter__(self_inner):
+                self_inner.t0 = time.perf_counter()
+                if stages._p is not None:
+                    stages._p.start_task(stages._tasks[name])
+                    stages._p.update(stages._tasks[name], msg=msg)
+                return self_inner
+
+            def __exit__(self_inner, *exc):
+                stages.times[name] = time.perf_counter() - self_inner.t0
+                if stages._p is not None:
+                    stages._p.update(stages._tasks[name], completed=1, msg=f"{stages.times[name]:.1f} s")
+                return False
+
+        return _S()
+
+
+# ------------------------------------------------------------------------------------ pipeline
+def run(cfg: ReproduceConfig, out: str | Path, *, console=None, progress: bool = True) -> dict:
+    """Run the whole case study and write ``out/report.html``, ``out/figures/``, ``out/results.json``, ``out/config.toml``.
+
+    Parameters
+    ----------
+    cfg : ReproduceConfig
+    out : path
+        Output folder (created).
+    console : rich.console.Console, optional
+        Where progress goes (stderr in the CLI).
+    progress : bool
+        Show the progress bars.
+
+    Returns
+    -------
+    dict
+        The results written to ``results.json``.
+    """
+    from gridminer.casestudy import figures as F
+    from gridminer.casestudy import paper, report
+    from gridminer.casestudy.deployment import deployment_rates
+    from gridminer.casestudy.market import assemble_hourly, select_period
+    from gridminer.casestudy.strategies import STRATEGY_LABELS, backtest
+    from gridminer.casestudy.sweeps import sweep
+    from gridminer.casestudy.worth import Economics, rate_of_return
+
+    out = Path(out)
+    figdir = out / "figures"
+    figdir.mkdir(parents=True, exist_ok=True)
+    t_start = time.perf_counter()
+    stages = _Stages(["data", "tables", "worth", "sweeps", "backtest", "figures", "report"], console, progress)
+    missing: dict[str, str] = {}
+    figs: dict[str, dict] = {}
+    with stages:
+        # 1. data ---------------------------------------------------------------------------
+        with stages.stage("data", "import/load" if cfg.data_dir else "load"):
+            frames, info = load_inputs(cfg, console=console, progress=False)
+            synthetic = info["synthetic"]
+            procured = frames.get("ercot_as_procured", frames.get("ercot_as_plan"))
+            hourly_all = assemble_hourly(
+                frames["ercot_as_prices"], btc_price=frames.get("btc_price"), btc_difficulty=frames.get("btc_difficulty"),
+                dam_spp=frames.get("ercot_dam_spp"), as_procured=procured,
+                regulation_deployed=frames.get("ercot_regulation_deployed"), settlement_point=cfg.settlement_point,
+            )
+            dep_all = deployment_rates(hourly_all, cfg.deployment, eps_up=cfg.eps_up, eps_dn=cfg.eps_dn)
+            mask = np.asarray(
+                (hourly_all["local_date"] >= pd.Timestamp(cfg.start)) & (hourly_all["local_date"] < pd.Timestamp(cfg.end)))
+            hourly = hourly_all.loc[mask]
+            dep = dep_all.subset(mask)
+            econ = Economics(
+                btc_price_usd=cfg.btc_price_usd, mwh_per_btc=cfg.mwh_per_btc,
+                electricity_usd_per_mwh=None if cfg.electricity_source == "dam" else cfg.electricity_usd_per_mwh,
+            )
+            span = _span(frames, hourly_all)
+            have_btc = hourly["btc_price_usd"].notna().all() and len(hourly) > 0
+            span_text = (f"analysis span {cfg.start} to {cfg.end} (exclusive), {len(hourly):,} hours with Reg-Up and Reg-Down prices"
+                         if len(hourly) else f"analysis span {cfg.start} to {cfg.end}: NO hours with Reg-Up/Reg-Down prices")
+            note = f"{'SYNTHETIC DATA. ' if synthetic else ''}{econ.describe()}. {dep.description} {span_text}."
+            expected_years = set(range(pd.Timestamp(cfg.start).year, pd.Timestamp(cfg.end).year + (pd.Timestamp(cfg.end).dayofyear > 1)))
+            have_years = set(hourly["year"].unique().tolist())
+            if expected_years - have_years:
+                missing["analysis_span"] = (f"ercot_as_prices REGUP/REGDN missing for {sorted(expected_years - have_years)} "
+                                            f"of the analysis span {cfg.start}..{cfg.end}")
+            if not have_btc and cfg.btc_price_usd is None:
+                missing["btc_price"] = (f"btc_price missing for {int(hourly['btc_price_usd'].isna().sum())} hours of "
+                                        f"{cfg.start}..{cfg.end}: historical-BTC results are not computed")
+
+        results: dict = {"results_version": RESULTS_VERSION, "synthetic": synthetic,
+                         "assumptions": {"economics": econ.describe(), "deployment": dep.description,
+                                         "deployment_source": dep.source, "analysis_span": [cfg.start, cfg.end],
+                                         "capacity_mw": cfg.capacity_mw},
+                         "data_span": span, "store": info}
+
+        # 2. tables -------------------------------------------------------------------------
+        with stages.stage("tables"):
+            t1_mask = np.asarray(hourly_all["year"] == cfg.table1_year)
+            results["table1"] = paper.table1(hourly_all, dep_all.subset(t1_mask) if t1_mask.any() else None, cfg.table1_year)
+            if not t1_mask.any():
+                missing["table1"] = f"ercot_as_prices missing for {cfg.table1_year}"
+            results["energy_per_btc_mwh"] = paper.table2(cfg.machines, cfg.table2_difficulty, cfg.table2_subsidy_btc)
+            results["share_hours_price_above_usd_per_mw"] = paper.share_hours_above(hourly_all, cfg.price_thresholds_usd_per_mw)
+
+        # 3. worth, choice grids, potential profit ------------------------------------------
+        with stages.stage("worth"):
+            pot = ex = grids = None
+            if "btc_price" not in missing and len(hourly):
+                pot = paper.potential_profit(hourly, econ, dep, cfg.split)
+                results["potential_profit"] = pot["stats"]
+                ex_mask = np.asarray((hourly_all["local_date"] >= pd.Timestamp(cfg.example_start))
+                                     & (hourly_all["local_date"] < pd.Timestamp(cfg.example_end)))
+                if ex_mask.any() and hourly_all.loc[ex_mask, "btc_price_usd"].notna().all():
+                    ex = paper.profit_margin_example(hourly_all.loc[ex_mask], econ, dep_all.subset(ex_mask),
+                                                     cfg.example_start, cfg.example_end)
+                else:
+                    missing["profit_margin_example"] = (f"ercot_as_prices REGUP or btc_price missing for "
+                                                        f"{cfg.example_start}..{cfg.example_end}")
+                grids = paper.choice_grids(hourly, dep, econ, cfg.scenario_btc_usd)
+                results["choice_shares"] = {k: {lab: float((g.to_numpy() == c).mean()) for c, lab in
+                                                ((1, "regup"), (2, "regdn"), (0, "neither"))} for k, g in grids.items()}
+                results["choice_separation"] = {k: paper.hour_vs_month_separation(g) for k, g in grids.items()}
+            else:
+                results["potential_profit"] = None
+                for k in ("max_reward", "profit_margin_example", "choices_BTC_scenarios"):
+                    missing.setdefault(k, missing.get("btc_price", "ercot_as_prices missing for the analysis span"))
+
+        # 4. sweeps -------------------------------------------------------------------------
+        with stages.stage("sweeps"):
+            sw_e = sw_l = None
+            if len(hourly):
+                b = np.asarray(cfg.sweep_btc_usd, float)
+                sw_e = sweep(hourly, dep, b, cfg.sweep_mwh_per_btc, [cfg.electricity_usd_per_mwh])
+                sw_l = sweep(hourly, dep, b, [cfg.mwh_per_btc], cfg.sweep_electricity_usd_per_mwh)
+                hist = None
+                if "btc_price" not in missing:
+                    hist = sweep(hourly, dep, [np.nan], [cfg.mwh_per_btc], [cfg.electricity_usd_per_mwh])
+                results["sweeps"] = {
+                    "btc_usd": b.tolist(),
+                    "avg_profit_usd_per_mw_h_by_mwh_per_btc": {f"{e:g}": sw_e.avg_profit_usd_per_mw_h[:, i, 0].tolist()
+                                                                for i, e in enumerate(cfg.sweep_mwh_per_btc)},
+                    "avg_profit_usd_per_mw_h_by_electricity_usd_per_mwh": {
+                        f"{v:g}": sw_l.avg_profit_usd_per_mw_h[:, 0, i].tolist() for i, v in enumerate(cfg.sweep_electricity_usd_per_mwh)},
+                    "share_neither_by_mwh_per_btc": {f"{e:g}": sw_e.share_neither[:, i, 0].tolist()
+                                                     for i, e in enumerate(cfg.sweep_mwh_per_btc)},
+                    "historical_btc_avg_profit_usd_per_mw_h": None if hist is None else float(hist.avg_profit_usd_per_mw_h.ravel()[0]),
+                    "hours": sw_e.hours,
+                }
+            else:
+                missing["sweeps"] = "ercot_as_prices missing for the analysis span"
+
+        # 5. backtest -----------------------------------------------------------------------
+        with stages.stage("backtest"):
+            bt = None
+            if "btc_price" not in missing and len(hourly):
+                bt = backtest(hourly, econ, dep, capacity_mw=cfg.capacity_mw, window_days=cfg.window_days,
+                              min_days=cfg.min_days, cvar_alpha=cfg.cvar_alpha, risk_aversion=cfg.risk_aversion,
+                              cvar_step=cfg.cvar_step)
+                per_year = bt.total_per_mw_year()
+                results["strategies"] = {
+                    s: {"label": STRATEGY_LABELS[s], "information": bt.information[s],
+                        "annual_profit_usd_per_mw": {str(y): float(per_year.loc[y, s]) for y in per_year.index},
+                        "share_hours": {k: float(bt.annual.loc[s, f"share_{k}"].mean()) for k in ("regup", "regdn", "neither")},
+                        "worst_day": {str(y): {"date": bt.annual.loc[(s, y), "worst_day"],
+                                               "profit_usd_per_mw": float(bt.annual.loc[(s, y), "worst_day_usd"]) / cfg.capacity_mw}
+                                      for y in per_year.index}}
+                    for s in bt.profit.columns
+                }
+            else:
+                results["strategies"] = None
+                missing["strategies"] = missing.get("btc_price", "ercot_as_prices missing for the analysis span")
+
+        results["findings"] = _findings(results, pot, grids, sw_e, cfg)
+        results["missing"] = missing
+
+        # 6. figures ------------------------------------------------------------------------
+        with stages.stage("figures"):
+            def put(name, make, missing_key=None):
+                if missing_key is not None and missing_key in missing:
+                    fig = F.missing_figure(name, f"Not drawn: {missing[missing_key]}.", note=note, synthetic=synthetic)
+                else:
+                    fig = make()
+                figs[name] = F.save(fig, figdir, name)
+
+            by_hour, measured = paper.capacity_by_hour(hourly, dep)
+            put("capacity_deployed", lambda: F.capacity_deployed(by_hour, measured=measured, note=note, synthetic=synthetic))
+            if len(hourly):
+                local = hourly[["regup_usd_per_mw", "regdn_usd_per_mw"]].set_axis(hourly.index.tz_convert("America/Chicago"))
+                exc = paper.exceedance(hourly, np.logspace(0, 4, 25))
+                put("reg_prices", lambda: F.reg_prices(local, exc, note=note, synthetic=synthetic))
+            else:
+                put("reg_prices", None, "analysis_span")
+            if ex is not None:
+                put("profit_margin_example", lambda: F.profit_margin_example(ex, note=note, synthetic=synthetic))
+            else:
+                put("profit_margin_example", None, "profit_margin_example")
+            if pot is not None:
+                groups = {k: v for k, v in pot["values"].items() if k != "all"}
+                put("max_reward", lambda: F.max_reward(groups, note=note, synthetic=synthetic))
+                btc_m = hourly.groupby(pd.PeriodIndex.from_fields(year=hourly["year"].to_numpy(), month=hourly["month"].to_numpy(),
+                                                                  freq="M"))["btc_price_usd"].mean()
+                put("choices_BTC_scenarios", lambda: F.choices_btc_scenarios(grids, btc_m, note=note, synthetic=synthetic))
+            else:
+                put("max_reward", None, "max_reward")
+                put("choices_BTC_scenarios", None, "choices_BTC_scenarios")
+            if sw_e is not None:
+                put("profit_per_BTC_and_energy", lambda: F.profit_per_btc(
+                    sw_e.btc_usd, {f"{e:g} MWh/BTC": sw_e.avg_profit_usd_per_mw_h[:, i, 0] for i, e in enumerate(sw_e.mwh_per_btc)},
+                    title=f"Average profit vs BTC price, by energy per BTC (electricity ${cfg.electricity_usd_per_mwh:g}/MWh)",
+                    note=note, synthetic=synthetic))
+                put("profit_per_BTC_and_electricity_price", lambda: F.profit_per_btc(
+                    sw_l.btc_usd, {f"${v:g}/MWh ({v / 10:g} ¢/kWh)": sw_l.avg_profit_usd_per_mw_h[:, 0, i]
+                                   for i, v in enumerate(sw_l.electricity_usd_per_mwh)},
+                    title=f"Average profit vs BTC price, by electricity price ({cfg.mwh_per_btc:g} MWh/BTC)",
+                    note=note, synthetic=synthetic))
+            else:
+                put("profit_per_BTC_and_energy", None, "sweeps")
+                put("profit_per_BTC_and_electricity_price", None, "sweeps")
+            if bt is not None:
+                put("strategy_comparison", lambda: F.strategy_comparison(bt.total_per_mw_year(), STRATEGY_LABELS, note=note,
+                                                                         synthetic=synthetic))
+                cum = bt.cumulative() / cfg.capacity_mw
+                cum.index = cum.index.tz_convert("America/Chicago")
+                put("cumulative_profit", lambda: F.cumulative_profit(cum, STRATEGY_LABELS, note=note, synthetic=synthetic))
+            else:
+                put("strategy_comparison", None, "strategies")
+                put("cumulative_profit", None, "strategies")
+
+        # 7. report -------------------------------------------------------------------------
+        with stages.stage("report"):
+            results["timings_s"] = {k: round(v, 3) for k, v in stages.times.items()}
+            results["figures"] = {k: {e: str(Path(p).relative_to(out)) for e, p in v.items()} for k, v in figs.items()}
+            results = _finite(results)
+            save_toml(cfg, out / "config.toml")
+            (out / "results.json").write_text(json.dumps(results, indent=2, allow_nan=False), encoding="utf-8")
+            report.write_report(out / "report.html", results, cfg.model_dump(mode="json"), note)
+    results["timings_s"]["total"] = round(time.perf_counter() - t_start, 3)
+    (out / "results.json").write_text(json.dumps(_finite(results), indent=2, allow_nan=False), encoding="utf-8")
+    return results
+
+
+def _findings(results: dict, pot, grids, sw_e, cfg: ReproduceConfig) -> dict:
+    """The paper's qualitative findings, each with ``holds`` (bool or None) and the numbers behind it."""
+    out = {}
+    if pot is not None:
+        st = pot["stats"]
+        keys = [k for k in st if k != "all"]
+        if len(keys) == 2 and st[keys[0]]["hours"] and st[keys[1]]["hours"]:
+            b, a = st[keys[0]], st[keys[1]]
+            fewer = a["share_positive"] < b["share_positive"]
+            higher = (a["mean_positive_usd_per_mw"] or 0) > (b["mean_positive_usd_per_mw"] or 0)
+            out["fewer_profitable_hours_higher_mean_after_split"] = {
+                "holds": bool(fewer and higher),
+                "paper": "after Feb 2021 much fewer hours with R* > 0, but a greater average profit",
+                "share_positive": {keys[0]: b["share_positive"], keys[1]: a["share_positive"]},
+                "mean_positive_usd_per_mw": {keys[0]: b["mean_positive_usd_per_mw"], keys[1]: a["mean_positive_usd_per_mw"]},
+                "mean_all_hours_usd_per_mw": {keys[0]: b["mean_usd_per_mw"], keys[1]: a["mean_usd_per_mw"]},
+                "paper_mean_after_usd_per_mw": 165.0,
+            }
+    if grids is not None:
+        shares = results.get("choice_shares", {})
+        fixed = [k for k in shares if k != "Historical BTC"]
+        if len(fixed) >= 2:
+            neither = [shares[k]["neither"] for k in fixed]
+            out["more_neither_as_btc_rises"] = {
+                "holds": bool(all(x <= y for x, y in zip(neither, neither[1:]))),
+                "paper": "a clear correlation between higher BTC prices and choosing not to participate",
+                "share_neither": {k: shares[k]["neither"] for k in shares},
+            }
+            if sw_e is not None:
+                i150 = int(np.argmin(np.abs(np.asarray(cfg.sweep_mwh_per_btc) - cfg.mwh_per_btc)))
+                sn = sw_e.share_neither[:, i150, 0]
+                out["more_neither_as_btc_rises"]["sweep_share_neither_nondecreasing"] = bool(np.all(np.diff(sn) >= -1e-12))
+        sep = results.get("choice_separation", {}).get("Historical BTC")
+        if sep and sep["cells"]:
+            out["regup_vs_regdn_separated_by_hour"] = {
+                "holds": bool(sep["both_products"] and sep["purity_by_hour"] > sep["purity_by_month"]),
+                "paper": "the key separating factor between Reg-Up and Reg-Down is time of day",
+                **sep,
+            }
+        top = fixed[-1] if fixed else None
+        if top is not None:
+            g = grids[top]
+            up_months = sorted({str(m) for m, row in g.iterrows() if (row.to_numpy() == 1).any()})
+            out["regup_at_highest_btc_only_under_stress"] = {
+                "holds": None,
+                "paper": "even at $100k/BTC Reg-Up is still profitable, but only under extreme grid stress",
+                "scenario": top,
+                "share_regup": shares[top]["regup"],
+                "months_with_regup": up_months,
+            }
+    if results.get("sweeps") and results["sweeps"].get("historical_btc_avg_profit_usd_per_mw_h") is not None:
+        v = results["sweeps"]["historical_btc_avg_profit_usd_per_mw_h"]
+        out["annual_profit_10mw_usd"] = {"holds": bool(v * 8760 * 10 > 6e6), "value": v * 8760 * 10,
+                                         "paper": "over $6M/yr for an average cleared Reg-Up capacity of 10 MW"}
+    return out

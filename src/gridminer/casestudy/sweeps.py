@@ -1,0 +1,246 @@
+"""Scenario sweeps: average profit of the paper's month-hour rule over BTC price × MWh/BTC × λ.
+
+For every scenario s = (u, e, λ) and every hour h of the record::
+
+    ρ[h, s]  = u / e − λ                                   (u, λ may be the hourly history)
+    w_up     = π_up[h] + ρ (ε_up[h] + 1{ρ < 0})            (Eq. w_up)
+    w_dn     = π_dn[h] + ρ (ε_dn[h] − 1{ρ ≥ 0})            (Eq. w_dn)
+
+The in-sample month-hour rule chooses, per (year, month, hour) cell c, the product with the
+larger positive cell mean E[w] (Eq. optimal_c, :func:`gridminer.participation.optimal_capacity`),
+and is settled on the realised worths of the cell's hours, so the profit of the cell is
+``c_up·Σ_h w_up + c_dn·Σ_h w_dn``. The hot part -- the (hours × scenarios) sums of w per
+cell -- is a compiled numba kernel parallel over scenarios; the decision is the vectorised
+``optimal_capacity`` on the (cells × scenarios) expected worths. No Python loop runs over
+hours or scenarios.
+
+A BTC price or electricity price given as NaN in the scenario axes means "the historical
+hourly series" (``btc_price_usd`` / ``dam_usd_per_mwh`` of the table).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+import pandas as pd
+
+from gridminer import participation
+from gridminer._validation import as_float_array
+from gridminer.casestudy.deployment import DeploymentRates
+from gridminer.casestudy.worth import cell_ids
+
+__all__ = ["SweepResult", "cell_worth_sums", "cell_worth_sums_numpy", "decide_and_settle", "sweep"]
+
+
+@numba.njit(parallel=True, cache=True, fastmath=False)
+def _cell_sums_kernel(pi_up, pi_dn, eps_up, eps_dn, ids, n_cells, btc_h, btc_s, inv_e_s, lam_h, lam_s):  # pragma: no cover - compiled
+    n_b, n_e, n_l = btc_s.size, inv_e_s.size, lam_s.size
+    n_s = n_b * n_e * n_l
+    su = np.zeros((n_cells, n_s))
+    sd = np.zeros((n_cells, n_s))
+    n_h = pi_up.size
+    for s in numba.prange(n_s):
+        ib = s // (n_e * n_l)
+        ie = (s // n_l) % n_e
+        il = s % n_l
+        hist_b = np.isnan(btc_s[ib])
+        hist_l = np.isnan(lam_s[il])
+        inv_e = inv_e_s[ie]
+        for h in range(n_h):
+            u = btc_h[h] if hist_b else btc_s[ib]
+            lam = lam_h[h] if hist_l else lam_s[il]
+            rho = u * inv_e - lam
+            if rho < 0.0:
+                wu = pi_up[h] + rho * (eps_up[h] + 1.0)
+                wd = pi_dn[h] + rho * eps_dn[h]
+            else:
+                wu = pi_up[h] + rho * eps_up[h]
+                wd = pi_dn[h] + rho * (eps_dn[h] - 1.0)
+            c = ids[h]
+            su[c, s] += wu
+            sd[c, s] += wd
+    return su, sd
+
+
+def _axes(btc_usd, mwh_per_btc, electricity_usd_per_mwh):
+    b = np.atleast_1d(as_float_array("btc_usd", btc_usd, nonnegative=True, allow_nan=True)).ravel()
+    e = np.atleast_1d(as_float_array("mwh_per_btc", mwh_per_btc, positive=True)).ravel()
+    lam = np.atleast_1d(as_float_array("electricity_usd_per_mwh", electricity_usd_per_mwh, allow_nan=True)).ravel()
+    return b, e, lam
+
+
+def _hourly_inputs(hourly: pd.DataFrame, deployment: DeploymentRates, b: np.ndarray, lam: np.ndarray):
+    pu = hourly["regup_usd_per_mw"].to_numpy(float)
+    pdn = hourly["regdn_usd_per_mw"].to_numpy(float)
+    btc_h = hourly["btc_price_usd"].to_numpy(float) if "btc_price_usd" in hourly else np.full(len(hourly), np.nan)
+    lam_h = hourly["dam_usd_per_mwh"].to_numpy(float) if "dam_usd_per_mwh" in hourly else np.full(len(hourly), np.nan)
+    if np.isnan(b).any() and np.isnan(btc_h).any():
+        raise ValueError(f"btc_price: historical scenario requested but {int(np.isnan(btc_h).sum())} hours have no BTC price")
+    if np.isnan(lam).any() and np.isnan(lam_h).any():
+        raise ValueError(f"ercot_dam_spp: DAM-price scenario requested but {int(np.isnan(lam_h).sum())} hours have no DAM price")
+    if np.isnan(pu).any() or np.isnan(pdn).any():
+        raise ValueError("ercot_as_prices: the sweep needs a Reg-Up and Reg-Down price in every hour")
+    return pu, pdn, btc_h, lam_h
+
+
+def cell_worth_sums(hourly, deployment, btc_usd, mwh_per_btc, electricity_usd_per_mwh):
+    """Σ_h∈c w_up and Σ_h∈c w_dn for every cell × scenario (compiled kernel).
+
+    Returns
+    -------
+    su, sd : (n_cells, n_b·n_e·n_l) arrays [$/MW summed over hours]
+    cells : DataFrame
+        ``year``, ``month``, ``hour``, ``n_hours`` per cell.
+    """
+    b, e, lam = _axes(btc_usd, mwh_per_btc, electricity_usd_per_mwh)
+    pu, pdn, btc_h, lam_h = _hourly_inputs(hourly, deployment, b, lam)
+    ids, cells = cell_ids(hourly)
+    su, sd = _cell_sums_kernel(
+        pu, pdn, np.ascontiguousarray(deployment.realised_up, float), np.ascontiguousarray(deployment.realised_dn, float),
+        ids, len(cells), btc_h, b, 1.0 / e, lam_h, lam,
+    )
+    return su, sd, cells
+
+
+def cell_worth_sums_numpy(hourly, deployment, btc_usd, mwh_per_btc, electricity_usd_per_mwh, *, chunk: int = 64):
+    """Same as :func:`cell_worth_sums` with numpy and :func:`gridminer.participation.worth_up` (reference).
+
+    Vectorised over hours and a chunk of scenarios at a time (memory ``hours × chunk``).
+    """
+    b, e, lam = _axes(btc_usd, mwh_per_btc, electricity_usd_per_mwh)
+    pu, pdn, btc_h, lam_h = _hourly_inputs(hourly, deployment, b, lam)
+    ids, cells = cell_ids(hourly)
+    bb, ee, ll = (x.ravel() for x in np.meshgrid(b, e, lam, indexing="ij"))
+    n_s, k = bb.size, len(cells)
+    su = np.zeros((k, n_s))
+    sd = np.zeros((k, n_s))
+    from scipy import sparse  # noqa: PLC0415
+
+    onehot = sparse.csr_matrix((np.ones(len(ids)), (ids, np.arange(len(ids)))), shape=(k, len(ids)))
+    for lo in range(0, n_s, chunk):
+        sl = slice(lo, min(lo + chunk, n_s))
+        u = np.where(np.isnan(bb[sl])[None, :], btc_h[:, None], bb[sl][None, :])
+        lm = np.where(np.isnan(ll[sl])[None, :], lam_h[:, None], ll[sl][None, :])
+        rho = u / ee[sl][None, :] - lm
+        wu = np.asarray(participation.worth_up(pu[:, None], rho, deployment.realised_up[:, None]), float)
+        wd = np.asarray(participation.worth_dn(pdn[:, None], rho, deployment.realised_dn[:, None]), float)
+        su[:, sl] = onehot @ wu
+        sd[:, sl] = onehot @ wd
+    return su, sd, cells
+
+
+def decide_and_settle(su: np.ndarray, sd: np.ndarray, n_hours: np.ndarray, capacity_mw: float = 1.0):
+    """Decision per cell × scenario with :func:`~gridminer.participation.optimal_capacity`, and its profit.
+
+    Parameters
+    ----------
+    su, sd : (n_cells, n_s) arrays
+        Sums of realised worths per cell [$/MW].
+    n_hours : (n_cells,) array
+        Hours per cell.
+    capacity_mw : float
+        C [MW].
+
+    Returns
+    -------
+    profit_usd : (n_s,) array
+        Total profit over all hours [$].
+    hours_up, hours_dn : (n_s,) arrays
+        Number of hours in Reg-Up / Reg-Down.
+    choice : (n_cells, n_s) int8 array
+        Eq. optimal_c codes per cell.
+    """
+    n = np.asarray(n_hours, float)[:, None]
+    ew_up, ew_dn = su / n, sd / n
+    choice = np.asarray(participation.optimal_choice(ew_up, ew_dn))
+    c_up = np.where(choice == participation.CHOICE_REGUP, capacity_mw, 0.0)
+    c_dn = np.where(choice == participation.CHOICE_REGDN, capacity_mw, 0.0)
+    profit = (c_up * su + c_dn * sd).sum(axis=0)
+    hours_up = ((choice == participation.CHOICE_REGUP) * n).sum(axis=0)
+    hours_dn = ((choice == participation.CHOICE_REGDN) * n).sum(axis=0)
+    return profit, hours_up, hours_dn, choice
+
+
+@dataclass
+class SweepResult:
+    """Outcome of :func:`sweep` on the grid ``btc_usd × mwh_per_btc × electricity_usd_per_mwh``.
+
+    Attributes
+    ----------
+    btc_usd, mwh_per_btc, electricity_usd_per_mwh : ndarray
+        The axes (NaN = historical series).
+    avg_profit_usd_per_mw_h : ndarray (n_b, n_e, n_l)
+        Mean over all hours of the profit per MW of capacity [$/MW per hour].
+    share_regup, share_regdn, share_neither : ndarray (n_b, n_e, n_l)
+        Share of hours in each choice.
+    hours : int
+    capacity_mw : float
+    """
+
+    btc_usd: np.ndarray
+    mwh_per_btc: np.ndarray
+    electricity_usd_per_mwh: np.ndarray
+    avg_profit_usd_per_mw_h: np.ndarray
+    share_regup: np.ndarray
+    share_regdn: np.ndarray
+    share_neither: np.ndarray
+    hours: int
+    capacity_mw: float
+
+    def annual_profit_usd(self, capacity_mw: float = 1.0) -> np.ndarray:
+        """Average profit scaled to a year of ``capacity_mw`` [$/yr] (8,760 h)."""
+        return self.avg_profit_usd_per_mw_h * 8760.0 * capacity_mw
+
+
+def sweep(
+    hourly: pd.DataFrame,
+    deployment: DeploymentRates,
+    btc_usd,
+    mwh_per_btc,
+    electricity_usd_per_mwh,
+    *,
+    capacity_mw: float = 1.0,
+    engine: str = "numba",
+) -> SweepResult:
+    """Average profit of the in-sample month-hour rule for every scenario of the grid.
+
+    Parameters
+    ----------
+    hourly : DataFrame
+        Case-study table cut to the analysed period.
+    deployment : DeploymentRates
+        For the same rows.
+    btc_usd : array_like
+        BTC prices [$/BTC]; NaN = historical daily close.
+    mwh_per_btc : array_like
+        Energy per BTC [MWh/BTC], > 0.
+    electricity_usd_per_mwh : array_like
+        Electricity prices [$/MWh]; NaN = historical DAM price.
+    capacity_mw : float
+        C [MW]; profits are reported per MW.
+    engine : {"numba", "numpy"}
+        Kernel for the hours × scenarios part.
+
+    Returns
+    -------
+    SweepResult
+    """
+    b, e, lam = _axes(btc_usd, mwh_per_btc, electricity_usd_per_mwh)
+    fn = cell_worth_sums if engine == "numba" else cell_worth_sums_numpy
+    if engine not in ("numba", "numpy"):
+        raise ValueError(f"engine: expected 'numba' or 'numpy', got {engine!r}")
+    su, sd, cells = fn(hourly, deployment, b, e, lam)
+    profit, hu, hd, _ = decide_and_settle(su, sd, cells["n_hours"].to_numpy(), 1.0)
+    n_h = int(cells["n_hours"].sum())
+    shape = (b.size, e.size, lam.size)
+    return SweepResult(
+        b, e, lam,
+        (profit / n_h).reshape(shape),
+        (hu / n_h).reshape(shape),
+        (hd / n_h).reshape(shape),
+        (1.0 - (hu + hd) / n_h).reshape(shape),
+        n_h,
+        float(capacity_mw),
+    )

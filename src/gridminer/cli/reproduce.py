@@ -1,0 +1,47 @@
+"""``gridminer reproduce``: the paper's case study end to end (see gridminer.casestudy.reproduce)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from gridminer.cli._common import console, user_errors
+
+
+def reproduce(
+    data: Path = typer.Option(None, "--data", help="Folder of public data files to import into the store first."),
+    out: Path = typer.Option(Path("results"), "--out", help="Output folder (report.html, figures/, results.json, config.toml)."),
+    config: Path = typer.Option(None, "--config", help="TOML file of settings (see OUT/config.toml of a previous run)."),
+    demo: bool = typer.Option(False, "--demo", help="Run on a seeded SYNTHETIC market (for trying the tool only)."),
+    store: Path = typer.Option(None, "--store", help="Store folder (default: $GRIDMINER_STORE or the user cache)."),
+    no_fetch: bool = typer.Option(False, "--no-fetch", help="Never download missing series."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bars."),
+) -> None:
+    """Regenerate every table and figure of the paper's case study, plus strategy backtests.
+
+    Writes OUT/report.html, OUT/figures/*.png|svg, OUT/results.json and OUT/config.toml.
+    """
+    from gridminer.casestudy.reproduce import ReproduceConfig, run
+    from gridminer.config import load_toml
+
+    with user_errors():
+        cfg = load_toml(ReproduceConfig, config) if config is not None else ReproduceConfig()
+        updates = {}
+        if data is not None:
+            updates["data_dir"] = str(data)
+        if store is not None:
+            updates["store"] = str(store)
+        if demo:
+            updates["demo"] = True
+        if no_fetch:
+            updates["fetch"] = False
+        cfg = cfg.model_copy(update=updates)
+        cfg = ReproduceConfig.model_validate(cfg.model_dump())
+        results = run(cfg, out, console=console, progress=not quiet)
+    total = results.get("timings_s", {}).get("total")
+    tag = " [bold red](SYNTHETIC DATA)[/]" if results.get("synthetic") else ""
+    console.print(f"wrote {out / 'report.html'}, {out / 'figures'}/, {out / 'results.json'}, {out / 'config.toml'} "
+                  f"in {total:.1f} s{tag}", highlight=False)
+    for k, v in (results.get("missing") or {}).items():
+        console.print(f"[yellow]missing[/] {k}: {v}", highlight=False)
