@@ -46,6 +46,7 @@ def _register() -> None:
     from gridminer.cli import simulate; app.add_typer(simulate.app, name="simulate")  # noqa: E702
     from gridminer.cli import dispatch; app.command("dispatch")(dispatch.dispatch)  # noqa: E702
     from gridminer.cli import reproduce; app.command("reproduce")(reproduce.reproduce)  # noqa: E702
+    from gridminer.cli import data; app.add_typer(data.app, name="data")  # noqa: E702
 
 
 _register()

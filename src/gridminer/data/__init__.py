@@ -126,7 +126,6 @@ def import_paths(paths, store=None, progress: bool = False, console=None) -> Imp
     import the later path in argument order (folders sorted by path). The store is locked
     for the whole write, so concurrent imports run one after the other.
     """
-    from gridminer.data import store as st
     from gridminer.data.sources import iter_units, read_unit
 
     if isinstance(paths, (str, bytes)) or hasattr(paths, "__fspath__"):
@@ -154,45 +153,52 @@ def import_paths(paths, store=None, progress: bool = False, console=None) -> Imp
                     seen.add(u.sha256)
             if pb:
                 pb.advance(task)
-        if not parsed:
-            return report
         if pb:
             pb.update(task, description="writing store")
-        with s.lock():
-            manifest = s.manifest()
-            have = {imp["sha256"] for imp in manifest["imports"]}
-            todo = []
-            for u, df in parsed:
-                if u.sha256 in have:  # imported meanwhile by a concurrent process
-                    report.unchanged.append(u.name)
-                else:
-                    todo.append((u, df))
-            if not todo:
-                return report
-            next_id = int(manifest.get("next_id", 1))
-            now = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
-            batch = int(manifest.get("batches", 0)) + 1
-            by_series: dict[str, list] = {}
-            records = list(manifest["imports"])
-            for u, df in todo:
-                series = df.attrs["series"]
-                tcol = SCHEMAS[series][0]
-                rec = {
-                    "id": next_id, "source": u.name, "sha256": u.sha256, "bytes": len(u.data), "imported_at": now,
-                    "batch": batch, "series": series, "rows": int(len(df)),
-                    "first": st._iso(df[tcol].min()) if len(df) else None, "last": st._iso(df[tcol].max()) if len(df) else None,
-                }
-                records.append(rec)
-                report.imported.append({k: rec[k] for k in ("source", "series", "rows", "first", "last", "sha256")})
-                by_series.setdefault(series, []).append((next_id, df))
-                next_id += 1
-            tables = {}
-            for series, parts in by_series.items():
-                merged, change = st.merge(series, s._read_all(series), parts)
-                tables[series] = merged
-                report.series[series] = change
-            s.commit(tables, {**manifest, "imports": records, "next_id": next_id, "batches": batch})
+        _store_parsed(s, parsed, report)
     return report
+
+
+def _store_parsed(s: Store, parsed: list, report: ImportReport) -> None:
+    """Merge parsed ``(unit, DataFrame)`` pairs into the store under its lock (one snapshot)."""
+    from gridminer.data import store as st
+
+    if not parsed:
+        return
+    with s.lock():
+        manifest = s.manifest()
+        have = {imp["sha256"] for imp in manifest["imports"]}
+        todo = []
+        for u, df in parsed:
+            if u.sha256 in have:  # imported meanwhile by a concurrent process
+                report.unchanged.append(u.name)
+            else:
+                todo.append((u, df))
+        if not todo:
+            return
+        next_id = int(manifest.get("next_id", 1))
+        now = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+        batch = int(manifest.get("batches", 0)) + 1
+        by_series: dict[str, list] = {}
+        records = list(manifest["imports"])
+        for u, df in todo:
+            series = df.attrs["series"]
+            tcol = SCHEMAS[series][0]
+            rec = {
+                "id": next_id, "source": u.name, "sha256": u.sha256, "bytes": len(u.data), "imported_at": now,
+                "batch": batch, "series": series, "rows": int(len(df)),
+                "first": st._iso(df[tcol].min()) if len(df) else None, "last": st._iso(df[tcol].max()) if len(df) else None,
+            }
+            records.append(rec)
+            report.imported.append({k: rec[k] for k in ("source", "series", "rows", "first", "last", "sha256")})
+            by_series.setdefault(series, []).append((next_id, df))
+            next_id += 1
+        tables = {}
+        for series, parts in by_series.items():
+            merged, change = st.merge(series, s._read_all(series), parts)
+            tables[series] = merged
+            report.series[series] = change
+        s.commit(tables, {**manifest, "imports": records, "next_id": next_id, "batches": batch})
 
 
 class _NoBar:
@@ -299,10 +305,10 @@ def status(store=None, *, max_gaps: int = 20) -> dict:
 def fetch(series: str, start, end, store=None, **kwargs) -> ImportReport:
     """Download ``series`` for ``[start, end)`` from its publisher and import it.
 
-    See :func:`gridminer.data.fetch.fetch_series` for the sources and options (base URLs,
+    See :func:`gridminer.data.fetching.fetch_series` for the sources and options (base URLs,
     timeouts, retries, download folder). Needs the ``fetch`` extra (httpx).
     """
-    from gridminer.data.fetch import fetch_series
+    from gridminer.data.fetching import fetch_series
 
     return fetch_series(series, start, end, store=store, **kwargs)
 

@@ -83,6 +83,7 @@ class ImportReport:
     unchanged: list[str] = field(default_factory=list)  # same sha256 already in the store
     skipped: list[str] = field(default_factory=list)  # not a market-data format (in folders)
     series: dict[str, SeriesChange] = field(default_factory=dict)
+    downloads: list[dict] = field(default_factory=list)  # fetch only: url, path, sha256
 
     def to_dict(self) -> dict:
         d = asdict(self)

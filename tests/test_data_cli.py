@@ -1,0 +1,42 @@
+"""`gridminer data import/status/fetch` end to end (typer CliRunner)."""
+
+import json
+
+from typer.testing import CliRunner
+
+from gridminer.cli import app
+
+runner = CliRunner()
+
+
+def test_import_then_status_json(tmp_path, shared_data):
+    store = tmp_path / "s"
+    f = shared_data / "ercot/as_prices/DAMASMCPC_2022.csv"
+    r = runner.invoke(app, ["data", "import", str(f), "--store", str(store)])
+    assert r.exit_code == 0, r.output
+    assert "ercot_as_prices" in r.output and "35,040" in r.output and "2022-01-01 06:00" in r.output
+    r = runner.invoke(app, ["data", "import", str(f), "--store", str(store)])
+    assert r.exit_code == 0 and "already in the store" in r.output
+    r = runner.invoke(app, ["data", "status", "--json", "--store", str(store)])
+    assert r.exit_code == 0
+    st = json.loads(r.stdout)
+    s = st["series"]["ercot_as_prices"]
+    assert s["rows"] == 35_040 and s["missing_intervals"] == 0 and s["first"] == "2022-01-01T06:00:00+00:00"
+    assert s["sources"][0]["source"] == str(f)
+    r = runner.invoke(app, ["data", "status", "--store", str(store)])
+    assert r.exit_code == 0 and "REGUP" in r.output and "not in the store" in r.output
+
+
+def test_import_bad_file_exit_2_names_file_and_row(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("Delivery Date,Hour Ending,Repeated Hour Flag,REGDN,REGUP ,RRS,NSPIN\n01/01/2022,01:00,N,1,2,3,abc\n")
+    r = runner.invoke(app, ["data", "import", str(bad), "--store", str(tmp_path / "s")])
+    assert r.exit_code == 2
+    assert "bad.csv, line 2: field 'NSPIN'" in " ".join(r.output.split())
+
+
+def test_fetch_offline_exit_2_with_hint(tmp_path):
+    r = runner.invoke(app, ["data", "fetch", "--series", "btc_difficulty", "--start", "2023-01-01", "--end", "2023-02-01",
+                            "--store", str(tmp_path / "s"), "--blockchain-url", "http://nonexistent.invalid"])
+    assert r.exit_code == 2
+    assert "gridminer data import" in " ".join(r.output.split())
