@@ -149,12 +149,16 @@ def reg_prices(prices: pd.DataFrame, exceedance: pd.DataFrame, *, note: str = ""
         Index thresholds [$/MW]; columns ``REGUP``, ``REGDN`` (shares in [0, 1]).
     """
     fig, (a1, a2) = _figure(7.0, 5.6, 2, 1, gridspec_kw={"height_ratios": [1.2, 1]})
-    a1.plot(prices.index, prices["regup_usd_per_mw"].clip(lower=0.01), lw=0.4, color=COLORS["regup"], label="Reg-Up", rasterized=True)
-    a1.plot(prices.index, prices["regdn_usd_per_mw"].clip(lower=0.01), lw=0.4, color=COLORS["regdn"], alpha=0.8, label="Reg-Down", rasterized=True)
+    day = prices.index.floor("D") if prices.index.tz is None else prices.index.tz_localize(None).floor("D")
+    daily = prices.groupby(day)[["regup_usd_per_mw", "regdn_usd_per_mw"]].agg(["max", "mean"])
+    for col, key, label in (("regup_usd_per_mw", "regup", "Reg-Up"), ("regdn_usd_per_mw", "regdn", "Reg-Down")):
+        a1.plot(daily.index, daily[(col, "max")].clip(lower=0.01), lw=0.5, color=COLORS[key], alpha=0.55,
+                label=f"{label}, daily maximum")
+        a1.plot(daily.index, daily[(col, "mean")].clip(lower=0.01), lw=0.8, color=COLORS[key], label=f"{label}, daily mean")
     a1.set_yscale("log")
     a1.set_ylabel("Price for capacity [$/MW]")
-    a1.set_title("Historical DAM clearing prices for Reg-Up / Reg-Down")
-    a1.legend(loc="upper left")
+    a1.set_title("Historical DAM clearing prices for Reg-Up / Reg-Down (hourly prices, daily max and mean)")
+    a1.legend(loc="upper left", ncols=2)
     x = exceedance.index.to_numpy(float)
     a2.plot(x, 100 * exceedance["REGUP"], "-o", ms=3, color=COLORS["regup"], label="Reg-Up")
     a2.plot(x, 100 * exceedance["REGDN"], "-s", ms=3, color=COLORS["regdn"], label="Reg-Down")
@@ -331,6 +335,8 @@ def strategy_comparison(per_year: pd.DataFrame, labels: dict[str, str], *, note:
 def cumulative_profit(cum: pd.DataFrame, labels: dict[str, str], *, note: str = "", synthetic: bool = False):
     """New figure: cumulative profit per MW of each strategy [$/MW]."""
     fig, ax = _figure(7.0, 3.4)
+    day = cum.index.tz_localize(None).floor("D") if cum.index.tz is not None else cum.index.floor("D")
+    cum = cum.groupby(day).last()  # end-of-day values: the curve is drawn daily
     for i, s in enumerate(cum.columns):
         ax.plot(cum.index, cum[s].to_numpy() / 1000, lw=1.1, color=_PALETTE[i % len(_PALETTE)], label=labels.get(s, s))
     ax.set_ylabel("Cumulative profit [k$/MW]")

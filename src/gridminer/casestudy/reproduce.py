@@ -319,7 +319,7 @@ def run(cfg: ReproduceConfig, out: str | Path, *, console=None, progress: bool =
             span_text = (f"analysis span {cfg.start} to {cfg.end} (exclusive), {len(hourly):,} hours with Reg-Up and Reg-Down prices"
                          if len(hourly) else f"analysis span {cfg.start} to {cfg.end}: NO hours with Reg-Up/Reg-Down prices")
             note = f"{'SYNTHETIC DATA. ' if synthetic else ''}{econ.describe()}. {dep.description} {span_text}."
-            expected_years = set(range(pd.Timestamp(cfg.start).year, pd.Timestamp(cfg.end).year + (pd.Timestamp(cfg.end).dayofyear > 1)))
+            expected_years = set(range(pd.Timestamp(cfg.start).year, pd.Timestamp(cfg.end).year + (pd.Timestamp(cfg.end).day_of_year > 1)))
             have_years = set(hourly["year"].unique().tolist())
             if expected_years - have_years:
                 missing["analysis_span"] = (f"ercot_as_prices REGUP/REGDN missing for {sorted(expected_years - have_years)} "

@@ -1,0 +1,286 @@
+"""Case-study mechanics on small hand-made tables and the SYNTHETIC demo market.
+
+No case-study *finding* is asserted here (those run on real data in
+test_casestudy_real.py); these tests check that the machinery computes what it says.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from gridminer.casestudy import demo, paper
+from gridminer.casestudy.deployment import PAPER_EPS_DN, PAPER_EPS_UP, deployment_rates
+from gridminer.casestudy.market import assemble_hourly, local_keys, select_period
+from gridminer.casestudy.strategies import STRATEGIES, backtest, cvar_allocation, settle
+from gridminer.casestudy.sweeps import cell_worth_sums, cell_worth_sums_numpy, sweep
+from gridminer.casestudy.worth import Economics, choice_grid, expected_worth, rate_of_return, trailing_same_hour_mean
+
+
+@pytest.fixture(scope="module")
+def demo_frames():
+    return demo.synthetic_market(seed=7, start="2021-01-01", end="2022-01-01")
+
+
+@pytest.fixture(scope="module")
+def demo_hourly(demo_frames):
+    f = demo_frames
+    return assemble_hourly(f["ercot_as_prices"], btc_price=f["btc_price"], btc_difficulty=f["btc_difficulty"],
+                           dam_spp=f["ercot_dam_spp"], as_procured=f["ercot_as_procured"],
+                           regulation_deployed=f["ercot_regulation_deployed"])
+
+
+def _as_prices(t, up, dn):
+    return pd.concat([pd.DataFrame({"interval_start_utc": t, "product": "REGUP", "price_usd_per_mw": up}),
+                      pd.DataFrame({"interval_start_utc": t, "product": "REGDN", "price_usd_per_mw": dn})])
+
+
+# ---------------------------------------------------------------------------------- market
+def test_local_keys_handle_dst_days():
+    # 2022-11-06 (fall back: 25 h, local hour 1 twice) and 2022-03-13 (spring forward: 23 h, no hour 2)
+    fall = pd.date_range("2022-11-06 05:00", periods=25, freq="h", tz="UTC")
+    k = local_keys(fall)
+    assert (k["local_date"] == pd.Timestamp("2022-11-06")).all()
+    assert list(k["hour"]).count(1) == 2 and k["hour"].iloc[-1] == 23
+    spring = pd.date_range("2022-03-13 06:00", periods=23, freq="h", tz="UTC")
+    k = local_keys(spring)
+    assert (k["local_date"] == pd.Timestamp("2022-03-13")).all()
+    assert 2 not in set(k["hour"]) and k["hour"].iloc[-1] == 23
+
+
+def test_assemble_joins_daily_btc_and_known_price():
+    t = pd.date_range("2022-01-01 06:00", periods=24 * 5, freq="h", tz="UTC")
+    f = _as_prices(t, 10.0, 5.0)
+    btc = pd.DataFrame({"date": pd.date_range("2021-12-29", periods=8, freq="D"), "price_usd": 1000.0 * np.arange(1, 9)})
+    h = assemble_hourly(f, btc_price=btc)
+    # 2022-01-03 12:00 UTC is UTC day 2022-01-03 (6th row of btc: 6000); operating day 2022-01-03 -> known close of 01-01 (4000)
+    row = h.loc[pd.Timestamp("2022-01-03 12:00", tz="UTC")]
+    assert row["btc_price_usd"] == 6000.0
+    assert row["btc_price_known_usd"] == 4000.0
+    assert np.isnan(h["dam_usd_per_mwh"]).all()
+
+
+def test_assemble_errors_name_the_table_and_column():
+    with pytest.raises(ValueError, match="ercot_as_prices: missing column"):
+        assemble_hourly(pd.DataFrame({"interval_start_utc": [], "price": []}))
+    t = pd.date_range("2022-01-01", periods=3, freq="h", tz="UTC")
+    only_up = pd.DataFrame({"interval_start_utc": t, "product": "REGUP", "price_usd_per_mw": 1.0})
+    with pytest.raises(ValueError, match="no REGDN rows"):
+        assemble_hourly(only_up)
+    spp = pd.DataFrame({"interval_start_utc": t, "settlement_point": "HB_NORTH", "price_usd_per_mwh": 20.0})
+    with pytest.raises(ValueError, match="settlement point 'HB_HUBAVG' not found"):
+        assemble_hourly(_as_prices(t, 1.0, 1.0), dam_spp=spp)
+
+
+def test_missing_difficulty_is_named_when_energy_comes_from_a_machine():
+    t = pd.date_range("2022-01-01", periods=48, freq="h", tz="UTC")
+    h = assemble_hourly(_as_prices(t, 1.0, 1.0))
+    with pytest.raises(ValueError, match="btc_difficulty: missing"):
+        rate_of_return(h, Economics(btc_price_usd=20000, mwh_per_btc=None))
+    with pytest.raises(ValueError, match="btc_price: no BTC prices"):
+        rate_of_return(h, Economics())
+
+
+def test_machine_energy_uses_subsidy_by_date_across_the_2024_halving():
+    t = pd.DatetimeIndex(["2024-04-18 12:00", "2024-04-22 12:00"], tz="UTC")
+    h = assemble_hourly(_as_prices(t, 1.0, 1.0), btc_difficulty=pd.DataFrame(
+        {"date": pd.to_datetime(["2024-04-18", "2024-04-22"]), "difficulty": [86e12, 86e12]}))
+    rho = rate_of_return(h, Economics(btc_price_usd=60000.0, mwh_per_btc=None, efficiency_j_per_th=20.0,
+                                      electricity_usd_per_mwh=0.0))
+    # same difficulty, half the subsidy after the halving -> twice the energy per BTC -> half the revenue per MWh
+    assert rho[1] == pytest.approx(rho[0] / 2, rel=1e-12)
+
+
+# ---------------------------------------------------------------------------------- deployment
+def test_deployment_auto_measured_on_demo_and_flat_without_quantities(demo_hourly):
+    d = deployment_rates(demo_hourly)
+    assert d.source == "measured"
+    r = demo_hourly["deployed_regup_mw"] / demo_hourly["procured_regup_mw"]
+    np.testing.assert_allclose(d.realised_up, -r.clip(0, 1).to_numpy())
+    assert (d.expected_up <= 0).all() and (d.expected_dn >= 0).all()
+    # the demo is calibrated to the paper's Table I means (16 % / 25 %)
+    assert d.mean_up == pytest.approx(0.16, abs=0.01) and d.mean_dn == pytest.approx(0.25, abs=0.01)
+    bare = demo_hourly.drop(columns=["deployed_regup_mw", "deployed_regdn_mw"])
+    f = deployment_rates(bare)
+    assert f.source == "paper_2022_flat" and (f.realised_up == PAPER_EPS_UP).all() and (f.realised_dn == PAPER_EPS_DN).all()
+    assert "ASSUMPTION" in f.description
+    with pytest.raises(ValueError, match="no procured and deployed"):
+        deployment_rates(bare, "measured")
+    with pytest.raises(ValueError, match="eps_up"):
+        deployment_rates(bare, "flat", eps_up=0.2)
+
+
+# ---------------------------------------------------------------------------------- worth
+def _naive_worth(pi_up, pi_dn, rho, eu, ed):
+    wu = pi_up + rho * (eu + (1.0 if rho < 0 else 0.0))
+    wd = pi_dn + rho * (ed - (1.0 if rho >= 0 else 0.0))
+    return wu, wd
+
+
+def test_in_sample_cells_equal_a_loop_over_hours(demo_hourly):
+    h = demo_hourly
+    dep = deployment_rates(h)
+    econ = Economics()
+    est = expected_worth(h, econ, dep, "in_sample")
+    rho = rate_of_return(h, econ)
+    acc = {}
+    for i, (y, m, hr, pu, pdn) in enumerate(zip(h["year"], h["month"], h["hour"], h["regup_usd_per_mw"], h["regdn_usd_per_mw"])):
+        wu, wd = _naive_worth(pu, pdn, rho[i], dep.realised_up[i], dep.realised_dn[i])
+        a = acc.setdefault((y, m, hr), [0.0, 0.0, 0])
+        a[0] += wu
+        a[1] += wd
+        a[2] += 1
+    cells = est.cells.set_index(["year", "month", "hour"])
+    assert len(cells) == len(acc)
+    for key, (su, sd, n) in acc.items():
+        assert cells.loc[key, "n_hours"] == n
+        assert cells.loc[key, "E_w_up"] == pytest.approx(su / n, rel=1e-12, abs=1e-9)
+        assert cells.loc[key, "E_w_dn"] == pytest.approx(sd / n, rel=1e-12, abs=1e-9)
+
+
+def test_out_of_sample_uses_only_past_days(demo_hourly):
+    h = demo_hourly.copy()
+    dep = deployment_rates(h)
+    econ = Economics()
+    base = expected_worth(h, econ, dep, "out_of_sample")
+    cut = pd.Timestamp("2021-06-15")
+    later = h["local_date"] >= cut
+    h2 = h.copy()
+    h2.loc[later, ["regup_usd_per_mw", "regdn_usd_per_mw"]] *= 50.0
+    h2.loc[later, "btc_price_usd"] *= 3.0  # realised BTC on the day must not leak either
+    moved = expected_worth(h2, econ, dep, "out_of_sample")
+    upto = np.asarray(h["local_date"] <= cut)  # day `cut` itself only knows days before it
+    np.testing.assert_array_equal(base.w_up[upto], moved.w_up[upto])
+    np.testing.assert_array_equal(base.w_dn[upto], moved.w_dn[upto])
+    assert not np.allclose(base.w_up[~upto][48:], moved.w_up[~upto][48:], equal_nan=True)
+    # the first min_days days have no estimate: no offer
+    first = np.asarray(h["local_date"] < pd.Timestamp("2021-01-08"))
+    assert np.isnan(base.w_up[first]).all()
+
+
+def test_trailing_mean_equals_explicit_window():
+    days = pd.date_range("2022-01-01 06:00", periods=24 * 40, freq="h", tz="UTC")
+    h = local_keys(days)
+    v = np.arange(len(h), dtype=float)
+    est = trailing_same_hour_mean(h, v, window_days=5, min_days=5)
+    d = pd.Timestamp("2022-01-20")
+    rows = np.flatnonzero((h["local_date"] == d) & (h["hour"] == 13))
+    past = np.flatnonzero((h["local_date"] >= d - pd.Timedelta(days=5)) & (h["local_date"] <= d - pd.Timedelta(days=1))
+                          & (h["hour"] == 13))
+    assert len(past) == 5
+    assert est[rows[0]] == pytest.approx(v[past].mean())
+
+
+def test_choice_grid_shape_and_codes(demo_hourly):
+    est = expected_worth(demo_hourly, Economics(), deployment_rates(demo_hourly), "in_sample")
+    g = choice_grid(est)
+    assert g.shape == (12, 24) and set(np.unique(g)) <= {0, 1, 2}
+    with pytest.raises(ValueError, match="in-sample"):
+        choice_grid(expected_worth(demo_hourly, Economics(), deployment_rates(demo_hourly), "out_of_sample"))
+
+
+# ---------------------------------------------------------------------------------- strategies
+def test_never_is_exactly_zero_and_settle_ignores_nan_when_not_offered():
+    p = settle([0.0, 1.0, 0.0], [0.0, 0.0, 2.0], [np.nan, 3.0, 1.0], [np.nan, np.nan, -4.0])
+    np.testing.assert_array_equal(p, [0.0, 3.0, -8.0])
+
+
+def test_backtest_demo_bounds_and_shares(demo_hourly):
+    dep = deployment_rates(demo_hourly)
+    r = backtest(demo_hourly, Economics(), dep, capacity_mw=5.0)
+    assert list(r.profit.columns) == list(STRATEGIES)
+    assert (r.profit["never"] == 0.0).all()
+    for s in STRATEGIES:
+        assert (r.c_up[s] + r.c_dn[s] <= 5.0 + 1e-12).all()
+        assert (r.profit["perfect_foresight"] >= r.profit[s] - 1e-9).all()
+    shares = r.annual[["share_regup", "share_regdn", "share_neither"]].sum(axis=1)
+    np.testing.assert_allclose(shares, 1.0)
+    assert r.annual.loc[("always_regup", 2021), "share_regup"] == 1.0
+    np.testing.assert_allclose(r.cumulative().iloc[-1], r.profit.sum())
+    assert "16 %" in r.assumptions or "measured" in r.assumptions
+
+
+def test_cvar_rule_without_risk_aversion_is_the_out_of_sample_rule(demo_hourly):
+    h = select_period(demo_hourly, "2021-03-01", "2021-05-01")
+    dep = deployment_rates(h, "paper_2022_flat")
+    r = backtest(h, Economics(), dep, strategies=("month_hour_out_of_sample", "risk_aware_cvar"), risk_aversion=0.0)
+    np.testing.assert_allclose(r.profit["risk_aware_cvar"], r.profit["month_hour_out_of_sample"], atol=1e-9)
+
+
+def test_cvar_allocation_hand_case():
+    # Reg-Up: mean 10, occasional -100 loss; Reg-Down: mean 4, never negative.
+    up = np.array([[20.0] * 9 + [-80.0]])
+    dn = np.array([[4.0] * 10])
+    a, b = cvar_allocation(up, dn, alpha=0.9, risk_aversion=0.0, step=0.5, min_samples=1)
+    assert (a[0], b[0]) == (1.0, 0.0)  # risk neutral: the larger mean
+    a, b = cvar_allocation(up, dn, alpha=0.9, risk_aversion=1.0, step=0.5, min_samples=1)
+    # mean - CVaR: up 10-80=-70, dn 4-(-4)=8, half/half 7-(-(-38))... -> all Reg-Down
+    assert (a[0], b[0]) == (0.0, 1.0)
+    with pytest.raises(ValueError, match="cvar_step"):
+        cvar_allocation(up, dn, step=0.3)
+    a, b = cvar_allocation(up, dn, min_samples=11)
+    assert (a[0], b[0]) == (0.0, 0.0)
+
+
+# ---------------------------------------------------------------------------------- sweeps
+def test_sweep_kernel_equals_numpy_reference(demo_hourly):
+    h = select_period(demo_hourly, "2021-01-01", "2021-04-01")
+    dep = deployment_rates(h)
+    b, e, lam = [np.nan, 15000.0, 60000.0], [120.0, 200.0], [np.nan, 40.0]
+    su, sd, cells = cell_worth_sums(h, dep, b, e, lam)
+    su2, sd2, cells2 = cell_worth_sums_numpy(h, dep, b, e, lam)
+    np.testing.assert_allclose(su, su2, rtol=1e-11, atol=1e-7)
+    np.testing.assert_allclose(sd, sd2, rtol=1e-11, atol=1e-7)
+
+
+@pytest.mark.parametrize("btc, elec", [(25000.0, 50.0), (None, None), (80000.0, None)])
+def test_sweep_equals_in_sample_backtest(demo_hourly, btc, elec):
+    """The sweep's cell shortcut gives the same average profit as settling every hour."""
+    dep = deployment_rates(demo_hourly)
+    res = sweep(demo_hourly, dep, [np.nan if btc is None else btc], [150.0], [np.nan if elec is None else elec])
+    econ = Economics(btc_price_usd=btc, mwh_per_btc=150.0, electricity_usd_per_mwh=elec)
+    bt = backtest(demo_hourly, econ, dep, strategies=("month_hour_in_sample",))
+    assert res.avg_profit_usd_per_mw_h[0, 0, 0] == pytest.approx(bt.profit["month_hour_in_sample"].mean(), rel=1e-10)
+    ann = bt.annual.loc["month_hour_in_sample"]
+    assert res.share_regup[0, 0, 0] == pytest.approx(ann["share_regup"].iloc[0], abs=1e-12)
+
+
+def test_sweep_rejects_missing_inputs(demo_hourly):
+    h = demo_hourly.copy()
+    h.loc[h.index[:5], "btc_price_usd"] = np.nan
+    with pytest.raises(ValueError, match="btc_price: historical scenario"):
+        sweep(h, deployment_rates(h), [np.nan], [150.0], [50.0])
+    with pytest.raises(ValueError, match="mwh_per_btc"):
+        sweep(h, deployment_rates(h), [20000.0], [0.0], [50.0])
+
+
+# ---------------------------------------------------------------------------------- demo
+def test_demo_is_seeded_and_shaped_like_the_store(demo_frames):
+    again = demo.synthetic_market(seed=7, start="2021-01-01", end="2022-01-01")
+    pd.testing.assert_frame_equal(demo_frames["ercot_as_prices"], again["ercot_as_prices"])
+    other = demo.synthetic_market(seed=8, start="2021-01-01", end="2022-01-01")
+    assert not demo_frames["ercot_as_prices"]["price_usd_per_mw"].equals(other["ercot_as_prices"]["price_usd_per_mw"])
+    assert list(demo_frames["ercot_as_prices"].columns) == ["interval_start_utc", "interval_end_utc", "product", "price_usd_per_mw"]
+    assert str(demo_frames["ercot_as_prices"]["interval_start_utc"].dt.tz) == "UTC"
+    assert list(demo_frames["btc_price"].columns) == ["date", "price_usd"]
+
+
+def test_table2_paper_convention():
+    t = paper.table2({"Antminer S19 XP": 21.5, "Antminer S19j Pro": 29.5})
+    # paper Table II text: 147 and 202 MWh/BTC
+    assert round(t["Antminer S19 XP"]["paper"]) == 147 and round(t["Antminer S19j Pro"]["paper"]) == 202
+    assert t["Antminer S19 XP"]["exact"] / t["Antminer S19 XP"]["paper"] == pytest.approx(2**40 / 1e12, rel=1e-4)  # values rounded to 0.01 MWh
+
+
+def test_hour_vs_month_separation_hand_grid():
+    months = pd.period_range("2020-01", periods=4, freq="M")
+    grid = pd.DataFrame(0, index=months, columns=range(24))
+    grid.loc[:, [2, 3, 4]] = 2  # Reg-Down at night every month
+    grid.loc[:, [7, 8, 17]] = 1  # Reg-Up by day
+    s = paper.hour_vs_month_separation(grid)
+    assert s["purity_by_hour"] == 1.0 and s["purity_by_month"] == 0.5 and s["both_products"]
+    assert s["regdn_hours"] == [2, 3, 4] and s["regup_hours"] == [7, 8, 17]
+    assert math.isclose(s["cells"], 24)

@@ -1,0 +1,199 @@
+"""Case-study assertions on the real public data (../shared/data, imported with the product's importer).
+
+Paper: El Helou, Menati & Xie, arXiv 2303.09081, Section "Viability Analysis: A Texas Case
+Study". Data checks: ../shared/data/PROVENANCE.md.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from gridminer.casestudy import paper
+from gridminer.casestudy.deployment import deployment_rates
+from gridminer.casestudy.market import assemble_hourly, select_period
+from gridminer.casestudy.reproduce import ReproduceConfig, load_inputs
+from gridminer.casestudy.strategies import STRATEGIES, _candidates, backtest
+from gridminer.casestudy.sweeps import sweep
+from gridminer.casestudy.worth import Economics, choice_grid, expected_worth
+
+
+@pytest.fixture(scope="module")
+def real_all(real_store):
+    frames, info = load_inputs(ReproduceConfig(store=str(real_store), fetch=False))
+    assert not info["synthetic"]
+    h = assemble_hourly(frames["ercot_as_prices"], btc_price=frames.get("btc_price"),
+                        btc_difficulty=frames.get("btc_difficulty"), dam_spp=frames.get("ercot_dam_spp"))
+    return h
+
+
+@pytest.fixture(scope="module")
+def real(real_all):
+    """Jan 2019 - Dec 2022, the paper's analysis span."""
+    return select_period(real_all, "2019-01-01", "2023-01-01")
+
+
+@pytest.fixture(scope="module")
+def dep(real):
+    return deployment_rates(real)
+
+
+def test_public_record_has_no_deployments_so_the_paper_rates_are_assumed(real, dep):
+    assert dep.source == "paper_2022_flat"
+    assert "ASSUMPTION" in dep.description and "16 %" in dep.description and "25 %" in dep.description
+    assert len(real) == 35064  # 2019-2022 hours, PROVENANCE.md
+
+
+def test_table1_prices_match_the_paper(real_all):
+    t = paper.table1(real_all, None, 2022)
+    # paper Table I: 21.67 / 8.46 / 20.31 / 22.49 $/MW
+    got = [t[p]["mean_price_usd_per_mw"] for p in ("REGUP", "REGDN", "RRS", "NSPIN")]
+    assert got == [21.67, 8.46, 20.31, 22.49]
+    assert t["REGUP"]["mean_procured_mw"] is None
+    assert "not in the public record" in t["REGUP"]["source"]["mean_procured_mw"]
+
+
+def test_share_of_hours_regup_above_100(real_all):
+    s = paper.share_hours_above(real_all, [100.0])
+    # paper: "about 2.3 % of the time" over Jan 2019 - Dec 2022; PROVENANCE: 2.333 % and 2.63 % in 2022
+    assert round(100 * s["REGUP"]["100"]["2019-2022"], 3) == 2.333
+    assert round(100 * s["REGUP"]["100"]["2022"], 2) == 2.63
+    assert round(100 * s["REGDN"]["100"]["2022"], 2) == 0.10
+    assert "2019" not in s["RRS"]["100"]  # RRS only from 2022 in the public files
+
+
+def test_fewer_profitable_hours_but_higher_mean_after_feb_2021(real, dep):
+    st = paper.potential_profit(real, Economics(), dep)["stats"]
+    before, after = st["before 2021-02"], st["from 2021-02"]
+    assert before["hours"] + after["hours"] == len(real)
+    assert after["share_positive"] < before["share_positive"]
+    assert after["mean_positive_usd_per_mw"] > before["mean_positive_usd_per_mw"]
+
+
+def test_more_neither_as_btc_rises(real, dep):
+    grids = paper.choice_grids(real, dep, Economics(), [20000.0, 60000.0, 100000.0])
+    neither = [float((grids[k].to_numpy() == 0).mean()) for k in ("$20k/BTC", "$60k/BTC", "$100k/BTC")]
+    assert neither[0] < neither[1] < neither[2]
+    res = sweep(real, dep, np.arange(20000.0, 100001.0, 10000.0), [150.0], [50.0])
+    assert np.all(np.diff(res.share_neither[:, 0, 0]) >= 0)
+    # (c) even at $100k some Reg-Up month-hours remain (grid stress)
+    assert (grids["$100k/BTC"].to_numpy() == 1).any()
+
+
+def test_regup_vs_regdn_separated_by_hour_of_day(real, dep):
+    grid = choice_grid(expected_worth(real, Economics(), dep, "in_sample"))
+    s = paper.hour_vs_month_separation(grid)
+    assert s["both_products"]
+    assert s["purity_by_hour"] > s["purity_by_month"]
+
+
+def test_choice_grid_equals_brute_force_over_cells(real, dep):
+    econ = Economics()
+    grid = choice_grid(expected_worth(real, econ, dep, "in_sample"))
+    u = real["btc_price_usd"].to_numpy()
+    sums = {}
+    for i, (y, m, hr, pu, pdn) in enumerate(zip(real["year"], real["month"], real["hour"],
+                                                  real["regup_usd_per_mw"], real["regdn_usd_per_mw"])):
+        rho = u[i] / 150.0 - 50.0
+        wu = pu + rho * (-0.16 + (1.0 if rho < 0 else 0.0))
+        wd = pdn + rho * (0.25 - (1.0 if rho >= 0 else 0.0))
+        s = sums.setdefault((y, m, hr), [0.0, 0.0, 0])
+        s[0] += wu
+        s[1] += wd
+        s[2] += 1
+    n_checked = 0
+    for (y, m, hr), (su, sd, n) in sums.items():
+        eu, ed = su / n, sd / n
+        if abs(eu - ed) < 1e-9 or abs(eu) < 1e-9 or abs(ed) < 1e-9:
+            continue  # a floating-point tie could go either way
+        expect = 1 if (eu >= ed and eu > 0) else 2 if (ed > eu and ed > 0) else 0
+        assert grid.loc[pd.Period(year=y, month=m, freq="M"), hr] == expect, (y, m, hr, eu, ed)
+        n_checked += 1
+    assert n_checked == 48 * 24
+
+
+def _naive_backtest(h, cap=3.0, window=28, min_days=7, alpha=0.9, lam=0.5, step=0.1):
+    """Hour-by-hour reference: plain Python loops, the paper's formulas written out."""
+    n = len(h)
+    pu, pdn = h["regup_usd_per_mw"].to_numpy(), h["regdn_usd_per_mw"].to_numpy()
+    u, uk = h["btc_price_usd"].to_numpy(), h["btc_price_known_usd"].to_numpy()
+    days, hours = h["local_date"].to_numpy(), h["hour"].to_numpy()
+    eu, ed = -0.16, 0.25
+
+    def worth(p_up, p_dn, rho):
+        return p_up + rho * (eu + (rho < 0)), p_dn + rho * (ed - (rho >= 0))
+
+    def choose(wu, wd):
+        if wu >= wd and wu > 0:
+            return cap, 0.0
+        if wd > wu and wd > 0:
+            return 0.0, cap
+        return 0.0, 0.0
+
+    real_w = [worth(pu[i], pdn[i], u[i] / 150.0 - 50.0) for i in range(n)]
+    cells = {}
+    for i in range(n):
+        c = cells.setdefault((h["year"].iat[i], h["month"].iat[i], hours[i]), [0.0, 0.0, 0])
+        c[0] += real_w[i][0]
+        c[1] += real_w[i][1]
+        c[2] += 1
+    by_day_hour = {}
+    for i in range(n):
+        by_day_hour.setdefault((days[i], hours[i]), []).append(i)
+    cand = [tuple(c) for c in _candidates(step)]
+    cand = sorted(cand, key=lambda c: round(c[0] + c[1], 9))
+    out = {s: np.zeros(n) for s in STRATEGIES}
+    one_day = np.timedelta64(1, "D")
+    for i in range(n):
+        wu, wd = real_w[i]
+        out["never"][i] = 0.0
+        out["always_regup"][i] = cap * wu
+        a, b = choose(wu, wd)
+        out["perfect_foresight"][i] = a * wu + b * wd
+        c = cells[(h["year"].iat[i], h["month"].iat[i], hours[i])]
+        a, b = choose(c[0] / c[2], c[1] / c[2])
+        out["month_hour_in_sample"][i] = a * wu + b * wd
+        past_up, past_dn = [], []
+        for k in range(1, window + 1):
+            rows = by_day_hour.get((days[i] - k * one_day, hours[i]), [])
+            if rows:
+                past_up.append(np.mean([pu[j] for j in rows]))
+                past_dn.append(np.mean([pdn[j] for j in rows]))
+        if len(past_up) >= min_days:
+            rho_hat = uk[i] / 150.0 - 50.0
+            ewu, ewd = worth(np.mean(past_up), np.mean(past_dn), rho_hat)
+            a, b = choose(ewu, ewd)
+            out["month_hour_out_of_sample"][i] = a * wu + b * wd
+            samples = [worth(x, y, rho_hat) for x, y in zip(past_up, past_dn)]
+            m = max(int(np.ceil((1 - alpha) * len(samples))), 1)
+            best, best_obj = (0.0, 0.0), -np.inf
+            for fa, fb in cand:
+                prof = sorted(fa * su + fb * sd for su, sd in samples)
+                obj = np.mean(prof) - lam * (-np.mean(prof[:m]))
+                if obj > best_obj:
+                    best, best_obj = (fa, fb), obj
+            out["risk_aware_cvar"][i] = cap * (best[0] * wu + best[1] * wd)
+    return out
+
+
+def test_vectorised_backtest_equals_naive_hourly_loop(real):
+    sample = select_period(real, "2022-06-01", "2022-07-20")
+    dep = deployment_rates(sample, "paper_2022_flat")
+    fast = backtest(sample, Economics(), dep, capacity_mw=3.0)
+    slow = _naive_backtest(sample)
+    for s in STRATEGIES:
+        np.testing.assert_allclose(fast.profit[s].to_numpy(), slow[s], rtol=0, atol=1e-9, err_msg=s)
+    assert (fast.profit["month_hour_out_of_sample"] != 0).any() and (fast.profit["risk_aware_cvar"] != 0).any()
+
+
+def test_perfect_foresight_dominates_every_year_and_never_is_zero(real, dep):
+    bt = backtest(real, Economics(), dep, capacity_mw=10.0)
+    per_year = bt.total_per_mw_year()
+    assert list(per_year.index) == [2019, 2020, 2021, 2022]
+    for s in STRATEGIES:
+        assert (per_year["perfect_foresight"] >= per_year[s]).all(), s
+    assert (bt.profit["never"].to_numpy() == 0.0).all()
+    assert (per_year["never"] == 0.0).all()
+    # the in-sample rule cannot lose on a cell it chose (it knows the cell's mean)
+    assert (per_year["month_hour_in_sample"] > 0).all()

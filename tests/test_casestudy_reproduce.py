@@ -1,0 +1,137 @@
+"""``gridminer reproduce`` end to end: files written, report structure, missing data, offline stop."""
+
+from __future__ import annotations
+
+import json
+import time
+from html.parser import HTMLParser
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from gridminer.casestudy.reproduce import ReproduceConfig
+from gridminer.cli import app
+from gridminer.config import load_toml
+
+FIGURES = ("capacity_deployed", "reg_prices", "profit_margin_example", "max_reward", "choices_BTC_scenarios",
+           "profit_per_BTC_and_energy", "profit_per_BTC_and_electricity_price", "strategy_comparison", "cumulative_profit")
+KEYS = ("table1", "energy_per_btc_mwh", "share_hours_price_above_usd_per_mw", "potential_profit", "strategies", "data_span")
+VOID = {"meta", "img", "br", "hr", "link", "input", "col", "source", "wbr", "area", "base", "embed", "param", "track"}
+
+
+class _Checker(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.stack, self.errors, self.refs, self.external = [], [], [], []
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "img":
+            self.refs.append(a.get("src"))
+        if tag == "a" and a.get("href"):
+            self.refs.append(a["href"])
+        if tag in ("script", "link"):
+            self.external.append(tag)
+        if tag not in VOID:
+            self.stack.append(tag)
+
+    def handle_endtag(self, tag):
+        if tag in VOID:
+            return
+        if not self.stack or self.stack[-1] != tag:
+            self.errors.append(f"unexpected </{tag}> with open {self.stack[-3:]}")
+        else:
+            self.stack.pop()
+
+
+def _check_outputs(out: Path) -> tuple[dict, str]:
+    for name in ("report.html", "results.json", "config.toml"):
+        assert (out / name).is_file(), name
+    for f in FIGURES:
+        for ext in ("png", "svg"):
+            assert (out / "figures" / f"{f}.{ext}").stat().st_size > 1000, (f, ext)
+    text = (out / "report.html").read_text(encoding="utf-8")
+    chk = _Checker()
+    chk.feed(text)
+    chk.close()
+    assert text.startswith("<!DOCTYPE html>")
+    assert not chk.errors, chk.errors[:5]
+    assert not chk.stack, chk.stack
+    assert not chk.external  # self-contained: no scripts or stylesheets to fetch
+    assert len([r for r in chk.refs if r.endswith(".png")]) == len(FIGURES)
+    for ref in chk.refs:
+        assert not ref.startswith(("http:", "https:", "/")), ref
+        assert (out / ref).is_file(), ref
+    results = json.loads((out / "results.json").read_text())
+    for k in KEYS:
+        assert k in results, k
+    cfg = load_toml(ReproduceConfig, out / "config.toml")
+    assert cfg.mwh_per_btc == 150.0 and cfg.electricity_usd_per_mwh == 50.0
+    return results, text
+
+
+def test_demo_end_to_end_is_marked_synthetic(tmp_path):
+    out = tmp_path / "demo"
+    res = CliRunner().invoke(app, ["reproduce", "--demo", "--out", str(out), "--quiet"])
+    assert res.exit_code == 0, res.output
+    results, text = _check_outputs(out)
+    assert results["synthetic"] is True
+    assert "SYNTHETIC DATA" in text
+    svg = (out / "figures" / "max_reward.svg").read_text()
+    assert "SYNTHETIC DATA" in svg
+    assert results["assumptions"]["deployment_source"] == "measured"  # the demo market carries deployments
+    assert set(results["strategies"]) == {"never", "month_hour_in_sample", "month_hour_out_of_sample", "always_regup",
+                                          "perfect_foresight", "risk_aware_cvar"}
+
+
+def test_offline_without_data_stops_fast_naming_data_and_demo(tmp_path):
+    t0 = time.perf_counter()
+    res = CliRunner().invoke(app, ["reproduce", "--store", str(tmp_path / "empty"), "--out", str(tmp_path / "o"),
+                                   "--no-fetch", "--quiet"])
+    assert res.exit_code == 2
+    assert "--data DIR" in res.output and "--demo" in res.output
+    assert time.perf_counter() - t0 < 30  # "within seconds" (generous for a loaded CI machine)
+
+
+def test_missing_btc_renders_the_rest_and_names_the_gap(tmp_path, shared_data):
+    from gridminer import data
+
+    store = tmp_path / "store"
+    data.import_paths([shared_data / "ercot" / "as_prices"], store=store)
+    out = tmp_path / "partial"
+    res = CliRunner().invoke(app, ["reproduce", "--store", str(store), "--out", str(out), "--no-fetch", "--quiet"])
+    assert res.exit_code == 0, res.output
+    results, text = _check_outputs(out)
+    assert "btc_price" in results["missing"]
+    assert "btc_price missing" in results["missing"]["strategies"]
+    assert results["strategies"] is None and results["potential_profit"] is None
+    assert results["table1"]["REGUP"]["mean_price_usd_per_mw"] == 21.67  # the rest still computed
+    assert results["data_span"]["btc_price"]["available"] is False
+    assert "Not drawn" in (out / "figures" / "max_reward.svg").read_text()
+    assert "btc_price missing" in text
+
+
+@pytest.mark.slow
+def test_reproduce_from_shared_data_end_to_end(tmp_path, shared_data):
+    out = tmp_path / "X"
+    res = CliRunner().invoke(app, ["reproduce", "--data", str(shared_data), "--store", str(tmp_path / "store"),
+                                   "--out", str(out), "--quiet"])
+    assert res.exit_code == 0, res.output
+    results, text = _check_outputs(out)
+    assert results["synthetic"] is False and "SYNTHETIC DATA" not in text
+    assert results["missing"] == {}
+    assert [results["table1"][p]["mean_price_usd_per_mw"] for p in ("REGUP", "REGDN", "RRS", "NSPIN")] == [21.67, 8.46, 20.31, 22.49]
+    assert results["table1"]["REGUP"]["deployment_rate"] == 0.16
+    assert "assumption" in results["table1"]["REGUP"]["source"]["deployment_rate"]
+    assert round(results["energy_per_btc_mwh"]["Antminer S19 XP"]["paper"]) == 147
+    assert round(100 * results["share_hours_price_above_usd_per_mw"]["REGUP"]["100"]["2019-2022"], 3) == 2.333
+    for s, v in results["strategies"].items():
+        for y, p in v["annual_profit_usd_per_mw"].items():
+            assert results["strategies"]["perfect_foresight"]["annual_profit_usd_per_mw"][y] >= p - 1e-6, (s, y)
+    f = results["findings"]
+    assert f["fewer_profitable_hours_higher_mean_after_split"]["holds"] is True
+    assert f["more_neither_as_btc_rises"]["holds"] is True
+    assert f["regup_vs_regdn_separated_by_hour"]["holds"] is True
+    assert results["data_span"]["ercot_regulation_deployed"]["available"] is False
+    assert "ercot_as_prices" in results["data_span"] and results["data_span"]["btc_price"]["first"].startswith("2017-01-01")
