@@ -134,3 +134,13 @@ def test_concurrent_imports_both_land(tmp_path, f2025, shared_data):
     assert len(data.load("btc_price", store=s)) == 3020 and len(data.load("btc_difficulty", store=s)) == 1824
     assert len(Store(s).manifest()["imports"]) == 4
     assert not any(".tmp" in p.name for p in s.iterdir())
+
+
+def test_duckdb_views_over_the_store(tmp_path, f2025):
+    s = tmp_path / "s"
+    data.import_paths([f2025], store=s)
+    con = Store(s).connect()
+    got = dict(con.sql("SELECT product, count(*) FROM ercot_as_prices GROUP BY product").fetchall())
+    assert got == {p: 2447 for p in ("REGUP", "REGDN", "RRS", "NSPIN", "ECRS")}
+    mean = con.sql("SELECT avg(price_usd_per_mw) FROM ercot_as_prices WHERE product = 'REGUP'").fetchall()[0][0]
+    assert round(mean, 2) == 2.57  # PROVENANCE: 2025 (partial) REGUP mean

@@ -1,4 +1,4 @@
-"""The local store: one Parquet table per series, queried through DuckDB, written atomically.
+"""The local store: one Parquet table per series (SQL through DuckDB), written atomically.
 
 Layout of a store folder::
 
@@ -23,6 +23,9 @@ Rules
   to be the correction. Every overlap is counted and reported, with the number of values
   that changed.
 - **Gaps** are never filled: a missing value is a missing row, and ``status`` counts it.
+
+Queries: :meth:`Store.read` (what :func:`gridminer.data.load` uses) scans Parquet with
+row-group pruning; :meth:`Store.connect` gives a DuckDB connection with one view per series.
 
 Where the store lives: ``store=`` argument / ``--store DIR``, else ``$GRIDMINER_STORE``, else
 ``platformdirs.user_cache_dir("gridminer")/store``.
@@ -126,36 +129,45 @@ class Store:
         return p if p is not None and p.exists() else None
 
     def read(self, series: str, start=None, end=None, *, with_source: bool = False) -> pd.DataFrame:
-        """Rows of ``series`` with time in ``[start, end)``, sorted by time then id (DuckDB scan)."""
-        import duckdb
+        """Rows of ``series`` with time in ``[start, end)``, sorted by time then id.
+
+        Tables are stored sorted on their key in row groups of 16,384 rows, so the time filter
+        skips whole row groups (Parquet statistics) and no sort is needed on the way out.
+        """
+        import pyarrow.parquet as pq
 
         path = self.table_path(series)
         if path is None:
             raise LookupError(series)
         cols = list(SCHEMAS[series]) + (["source_id"] if with_source else [])
         tcol = cols[0]
-        where, params = [], []
+        filters = []
         if start is not None:
-            where.append(f"{tcol} >= ?")
-            params.append(start.to_pydatetime())
+            filters.append((tcol, ">=", start))
         if end is not None:
-            where.append(f"{tcol} < ?")
-            params.append(end.to_pydatetime())
-        sql = (f"SELECT {', '.join(cols)} FROM read_parquet(?)" + (f" WHERE {' AND '.join(where)}" if where else "")
-               + f" ORDER BY {', '.join(SERIES_KEYS[series])}")
-        con = duckdb.connect()
-        try:
-            con.execute("SET TimeZone='UTC'")
-            rel = con.sql(sql, params=[str(path), *params])
-            tbl = rel.to_arrow_table() if hasattr(rel, "to_arrow_table") else rel.arrow()
-        finally:
-            con.close()
-        df = tbl.to_pandas()
+            filters.append((tcol, "<", end))
+        df = pq.read_table(path, columns=cols, filters=filters or None).to_pandas()
         for c in df.columns:
-            if c.endswith("_utc") or c == "date":
+            if (c.endswith("_utc") or c == "date") and str(df[c].dtype) != NS_UTC:
                 df[c] = df[c].astype(NS_UTC)
         df.attrs["series"] = series
         return df
+
+    def connect(self):
+        """A DuckDB connection with one view per stored series (for SQL over the store).
+
+        Example: ``Store().connect().sql("SELECT product, avg(price_usd_per_mw) FROM
+        ercot_as_prices GROUP BY product")``. Views point at the current snapshot's Parquet
+        files; time stamps are shown in UTC.
+        """
+        import duckdb
+
+        con = duckdb.connect()
+        con.execute("SET TimeZone='UTC'")
+        for series in self.series_names():
+            path = str(self.table_path(series)).replace("'", "''")
+            con.execute(f"CREATE VIEW {series} AS SELECT * FROM read_parquet('{path}')")
+        return con
 
     def _read_all(self, series: str) -> pd.DataFrame | None:
         path = self.table_path(series)
@@ -210,7 +222,8 @@ class Store:
                     except OSError:
                         shutil.copy2(p, tmp / p.name)
         for series, df in tables.items():
-            pq.write_table(pa.Table.from_pandas(df, preserve_index=False), tmp / f"{series}.parquet", compression="zstd")
+            pq.write_table(pa.Table.from_pandas(df, preserve_index=False), tmp / f"{series}.parquet", compression="snappy",
+                           row_group_size=16_384)
         (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1))
         _pause_hook()
         os.replace(tmp, final)
