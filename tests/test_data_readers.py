@@ -1,0 +1,193 @@
+"""Each reader on each format it claims, cross-checked against the real files of shared/data."""
+
+import io
+import zipfile
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from gridminer import data
+from gridminer.data import DataFormatError
+from gridminer.data import bitcoin, ercot
+
+
+@pytest.fixture(scope="module")
+def wide2022(shared_data):
+    return ercot.read_dam_as_prices(shared_data / "ercot/as_prices/DAMASMCPC_2022.csv")
+
+
+def _long_188(wide_csv: pd.DataFrame) -> pd.DataFrame:
+    """NP4-188-CD long form of a NP4-181-ER wide file (as ERCOT publishes it daily)."""
+    w = wide_csv.rename(columns=lambda c: c.strip())
+    long = w.melt(id_vars=["Delivery Date", "Hour Ending", "Repeated Hour Flag"], var_name="AncillaryType", value_name="MCPC")
+    return long.rename(columns={"Delivery Date": "DeliveryDate", "Hour Ending": "HourEnding", "Repeated Hour Flag": "DSTFlag"})[
+        ["DeliveryDate", "HourEnding", "AncillaryType", "MCPC", "DSTFlag"]]
+
+
+def test_np4_188_daily_zips_in_a_zip_equal_the_yearly_file(tmp_path, shared_data, wide2022):
+    raw = pd.read_csv(shared_data / "ercot/as_prices/DAMASMCPC_2022.csv", dtype=str)
+    long = _long_188(raw)
+    outer = io.BytesIO()
+    with zipfile.ZipFile(outer, "w") as oz:
+        for day, g in long.groupby("DeliveryDate", sort=False):
+            m, d, y = day.split("/")
+            inner = io.BytesIO()
+            with zipfile.ZipFile(inner, "w", zipfile.ZIP_DEFLATED) as iz:
+                iz.writestr(f"cdr.00012329.0000000000000000.{y}{m}{d}.DAMCPCNP4188.csv", g.to_csv(index=False))
+            oz.writestr(f"DAMCPCNP4188_{y}{m}{d}.zip", inner.getvalue())
+    p = tmp_path / "np4188_2022.zip"
+    p.write_bytes(outer.getvalue())
+    store = tmp_path / "s"
+    rep = data.import_paths([p], store=store)
+    assert len(rep.imported) == 365 and {i["series"] for i in rep.imported} == {"ercot_as_prices"}
+    got = data.load("ercot_as_prices", store=store)
+    pd.testing.assert_frame_equal(got, wide2022[got.columns].reset_index(drop=True), check_dtype=False)
+    day = got[got["interval_start_utc"].dt.tz_convert("America/Chicago").dt.strftime("%Y-%m-%d") == "2022-11-06"]
+    assert day["interval_start_utc"].nunique() == 25
+
+
+def test_np4_181_as_xlsx_equals_csv(tmp_path, shared_data, wide2022):
+    openpyxl = pytest.importorskip("openpyxl")
+    raw = pd.read_csv(shared_data / "ercot/as_prices/DAMASMCPC_2022.csv", dtype=str)
+    wb = openpyxl.Workbook(write_only=True)
+    ws = wb.create_sheet("DAMASMCPC_2022")
+    ws.append(list(raw.columns))  # keeps ERCOT's "REGUP " header
+    for row in raw.itertuples(index=False):
+        ws.append([row[0], row[1], row[2], *map(float, row[3:])])
+    p = tmp_path / "DAMASMCPC_2022.xlsx"
+    wb.save(p)
+    got = ercot.read_dam_as_prices(p)
+    pd.testing.assert_frame_equal(got, wide2022, check_dtype=False)
+    assert round(got[got["product"] == "REGUP"]["price_usd_per_mw"].mean(), 2) == 21.67
+
+
+def test_as_plan_np4_33_fall_back_day(tmp_path):
+    rows = ["DeliveryDate,HourEnding,AncillaryType,Quantity,DSTFlag"]
+    hours = [("01:00", "N"), ("02:00", "N"), ("02:00", "Y")] + [(f"{h:02d}:00", "N") for h in range(3, 25)]
+    for he, flag in hours:
+        for prod, q in (("REGUP", 359), ("REGDN", 351), ("RRS", 2863), ("NSPIN", 3895)):
+            rows.append(f"11/06/2022,{he},{prod},{q},{flag}")
+    p = tmp_path / "plan.csv"
+    p.write_text("\n".join(rows) + "\n")
+    st = tmp_path / "s"
+    rep = data.import_paths([p], store=st)
+    assert rep.imported[0]["series"] == "ercot_as_plan"
+    df = data.load("ercot_as_plan", store=st)
+    assert list(df.columns) == ["interval_start_utc", "interval_end_utc", "product", "quantity_mw"]
+    up = df[df["product"] == "REGUP"]
+    assert len(up) == 25 and up["interval_start_utc"].is_monotonic_increasing
+    assert (up["interval_start_utc"].diff().dropna() == pd.Timedelta(hours=1)).all()
+    assert df.groupby("product")["quantity_mw"].mean().to_dict() == {"NSPIN": 3895, "REGDN": 351, "REGUP": 359, "RRS": 2863}
+
+
+def test_as_plan_negative_quantity_and_unknown_product(tmp_path):
+    p = tmp_path / "plan.csv"
+    p.write_text("DeliveryDate,HourEnding,AncillaryType,Quantity,DSTFlag\n07/01/2022,01:00,REGUP,-5,N\n")
+    with pytest.raises(DataFormatError, match=r"plan.csv, line 2: field 'Quantity': expected a non-negative"):
+        ercot.read_as_plan(p)
+    p.write_text("DeliveryDate,HourEnding,AncillaryType,Quantity,DSTFlag\n07/01/2022,01:00,REGUP,5,N\n07/01/2022,01:00,FFR,5,N\n")
+    with pytest.raises(DataFormatError, match=r"line 3: AncillaryType: unknown product 'FFR'"):
+        ercot.read_as_plan(p)
+
+
+def test_as_procured_documented_form(tmp_path):
+    p = tmp_path / "proc.csv"
+    p.write_text("DeliveryDate,HourEnding,AncillaryType,ProcuredQuantity\n07/01/2022,01:00,REGUP,360.5\n07/01/2022,01:00,REGDN,340\n")
+    st = tmp_path / "s"
+    assert data.import_paths([p], store=st).imported[0]["series"] == "ercot_as_procured"
+    df = data.load("ercot_as_procured", store=st)
+    assert df.set_index("product")["quantity_mw"].to_dict() == {"REGDN": 340.0, "REGUP": 360.5}
+    assert df["interval_start_utc"].iloc[0] == pd.Timestamp("2022-07-01T05:00Z")
+
+
+def test_regulation_deployed_both_time_forms(tmp_path):
+    p = tmp_path / "dep.csv"
+    p.write_text("delivery_date,hour_ending,repeated_hour_flag,regup_deployed_mw,regdn_deployed_mw\n"
+                 "2022-11-06,2,N,31.5,12\n2022-11-06,2,Y,28,\n2022-11-06,3,N,0,4.25\n")
+    df = ercot.read_regulation_deployed(p)
+    assert list(df.columns) == ["interval_start_utc", "interval_end_utc", "product", "deployed_mw"]
+    up = df[df["product"] == "REGUP"]
+    assert list(up["interval_start_utc"]) == [pd.Timestamp(t) for t in ("2022-11-06T06:00Z", "2022-11-06T07:00Z", "2022-11-06T08:00Z")]
+    assert len(df[df["product"] == "REGDN"]) == 2  # the empty cell is a gap, not a zero
+    q = tmp_path / "dep_utc.csv"
+    q.write_text("interval_start_utc,regup_deployed_mw\n2022-11-06T07:00:00Z,28\n")
+    st = tmp_path / "s"
+    data.import_paths([p], store=st)
+    rep = data.import_paths([q], store=st)  # same value again: an overlap with no change
+    assert rep.series["ercot_regulation_deployed"].rows_replaced == 1 and rep.series["ercot_regulation_deployed"].values_changed == 0
+
+
+def test_rtm_np6_785_format_equals_vendor_file(tmp_path, shared_data):
+    vendor_path = shared_data / "ercot/spp/ERCOT-HourlyRealTime-20210207000000-20210222230000.csv"
+    vendor = ercot.read_rtm_spp(vendor_path)
+    v = pd.read_csv(vendor_path)
+    t = pd.to_datetime(v["Date and Time"])
+    native = pd.DataFrame({
+        "Delivery Date": t.dt.strftime("%m/%d/%Y"), "Delivery Hour": t.dt.hour + 1, "Delivery Interval": t.dt.minute // 15 + 1,
+        "Repeated Hour Flag": "N", "Settlement Point Name": v["Geo"],
+        "Settlement Point Type": np.where(v["Geo"].str.startswith("HB_"), "HU", "LZ"),
+        "Settlement Point Price": v.iloc[:, 2],
+    })
+    p = tmp_path / "rtm.csv"
+    native.to_csv(p, index=False)
+    got = ercot.read_rtm_spp(p)
+    pd.testing.assert_frame_equal(got, vendor, check_dtype=False)
+    derived = ercot.read_tidy_hourly(shared_data / "ercot/spp/ercot_rtm_spp_15min_2021-02-07_2021-02-22_uri_wide.csv")
+    assert derived.attrs["series"] == "ercot_rtm_spp"
+    pd.testing.assert_frame_equal(derived, vendor, check_dtype=False)  # the derived file is the vendor file pivoted
+
+
+def test_vendor_dam_equals_ercot_workbook_where_present(shared_data):
+    vendor = ercot.read_dam_spp(shared_data / "ercot/spp/ERCOT-HourlyDayAhead-20210207000000-20210222230000.csv")
+    assert len(vendor) == 3070  # two empty vendor cells are gaps
+    wb = ercot.read_dam_spp(shared_data / "ercot/spp/DAMLZHBSPP_2021.xlsx")
+    m = vendor.merge(wb, on=["interval_start_utc", "settlement_point"], suffixes=("_v", "_e"))
+    assert len(m) == 3070 and np.abs(m["price_usd_per_mwh_v"] - m["price_usd_per_mwh_e"]).max() < 0.005
+
+
+def test_vendor_local_stamps_cannot_cross_fall_back(tmp_path):
+    p = tmp_path / "v.csv"
+    p.write_text("Date and Time,Geo,Day-Ahead Price in US Dollars\n2022-11-06 01:00:00,HB_NORTH,30\n2022-11-06 01:00:00,HB_NORTH,31\n")
+    with pytest.raises(DataFormatError, match=r"v.csv \(HB_NORTH\), line 3: interval 2022-11-06 HE02 appears twice"):
+        ercot.read_dam_spp(p)
+
+
+def test_btc_plain_and_yfinance_agree(tmp_path, shared_data):
+    yf = bitcoin.read_btc_price(shared_data / "bitcoin/btc_usd_daily_yahoo_2017_2025.csv")
+    assert len(yf) == 3020 and yf["price_usd"].iloc[0] == pytest.approx(998.3250122070312)
+    p = tmp_path / "plain.csv"
+    pd.DataFrame({"date": yf["date"].dt.strftime("%Y-%m-%d"), "close": yf["price_usd"]}).to_csv(p, index=False)
+    plain = bitcoin.read_btc_price(p)
+    pd.testing.assert_frame_equal(plain, yf, check_dtype=False)
+    assert yf.loc[yf["date"] == "2021-11-08", "price_usd"].round(0).iloc[0] == 67_567  # PROVENANCE anchor
+
+
+def test_blockchain_chart_variants_and_headerless(shared_data):
+    a = bitcoin.read_blockchain_chart(shared_data / "bitcoin/btc_difficulty_daily_2010_2024.csv")
+    b = bitcoin.read_blockchain_chart(shared_data / "bitcoin/btc_difficulty_daily_2020_2025.csv")
+    m = a.merge(b, on="date")
+    assert len(m) == 1581 and np.allclose(m["difficulty_x"], m["difficulty_y"], rtol=1e-15)
+    hr = bitcoin.read_blockchain_chart(shared_data / "bitcoin/btc_hashrate_daily_2010_2024.csv")
+    assert hr.attrs["series"] == "btc_hashrate"
+    assert hr.loc[hr["date"] == "2023-01-15", "hashrate_th_per_s"].iloc[0] == pytest.approx(2.80e8, rel=0.01)
+    body = (shared_data / "bitcoin/btc_miners_revenue_usd_daily_2010_2024.csv").read_bytes().split(b"\n", 1)[1]
+    with pytest.raises(DataFormatError, match="name the series"):
+        bitcoin.read_blockchain_chart(body, "chart.csv")
+    rev = bitcoin.read_blockchain_chart(body, "chart.csv", series="btc_miners_revenue")
+    assert len(rev) == 5349 and list(rev.columns) == ["date", "revenue_usd"]
+
+
+@pytest.mark.parametrize("year", range(2019, 2031))
+def test_every_dst_day_2019_2030(year):
+    from gridminer.data.timestamps import ercot_interval_utc
+
+    days = pd.date_range(f"{year}-01-01", f"{year}-12-31", freq="D")
+    loc = pd.date_range(f"{year}-01-01", f"{year + 1}-01-01", freq="h", tz="America/Chicago", inclusive="left")
+    he = loc.hour + 1
+    date = loc.strftime("%Y-%m-%d")
+    flags = np.where(pd.Series(list(zip(date, he))).duplicated(), "Y", "N")
+    s, e = ercot_interval_utc(date, he, flags)
+    counts = pd.Series(1, index=date).groupby(level=0).sum()
+    assert sorted(counts.unique()) == [23, 24, 25] and (counts == 23).sum() == 1 and (counts == 25).sum() == 1
+    assert len(counts) == len(days) and (s == loc.tz_convert("UTC")).all() and (s[1:] == e[:-1]).all()
