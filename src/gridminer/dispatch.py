@@ -96,13 +96,32 @@ _TOL = 1e-9
 
 
 @njit(cache=True, nogil=True)
+def _sum(a):  # pragma: no cover - compiled
+    """Sum with 8 interleaved partial sums in a fixed order: vectorisable and deterministic
+    (the same bits whichever code path calls it)."""
+    n = a.shape[0]
+    s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = 0.0
+    n8 = n - n % 8
+    for i in range(0, n8, 8):
+        s0 += a[i]
+        s1 += a[i + 1]
+        s2 += a[i + 2]
+        s3 += a[i + 3]
+        s4 += a[i + 4]
+        s5 += a[i + 5]
+        s6 += a[i + 6]
+        s7 += a[i + 7]
+    for i in range(n8, n):
+        s0 += a[i]
+    return ((s0 + s1) + (s2 + s3)) + ((s4 + s5) + (s6 + s7))
+
+
+@njit(cache=True, nogil=True)
 def _bounds_1d(d, c_up, c_dn, r_lo, r_hi, x_lo, x_hi):  # pragma: no cover - compiled
     """Eq. x_bounds for one step, clipped so that ``x_lo <= 0 <= x_hi`` (rounding only)."""
     for i in range(d.shape[0]):
-        lo = max(r_lo[i], -c_up[i] - d[i])
-        hi = min(r_hi[i], c_dn[i] - d[i])
-        x_lo[i] = lo if lo < 0.0 else 0.0
-        x_hi[i] = hi if hi > 0.0 else 0.0
+        x_lo[i] = min(0.0, max(r_lo[i], -c_up[i] - d[i]))
+        x_hi[i] = max(0.0, min(r_hi[i], c_dn[i] - d[i]))
 
 
 @njit(cache=True, nogil=True)
@@ -110,9 +129,7 @@ def _equitable_1d(delta, x_lo, x_hi, x):  # pragma: no cover - compiled
     """Prop. 2 for one step (bounds with ``x_lo <= 0 <= x_hi``); writes ``x``."""
     m = x.shape[0]
     if delta > 0.0:
-        s = 0.0
-        for i in range(m):
-            s += x_hi[i]
+        s = _sum(x_hi)
         if delta >= s:
             for i in range(m):
                 x[i] = x_hi[i]
@@ -121,9 +138,7 @@ def _equitable_1d(delta, x_lo, x_hi, x):  # pragma: no cover - compiled
             for i in range(m):
                 x[i] = scale * x_hi[i]
     elif delta < 0.0:
-        s = 0.0
-        for i in range(m):
-            s += x_lo[i]
+        s = _sum(x_lo)
         if delta <= s:
             for i in range(m):
                 x[i] = x_lo[i]
@@ -137,139 +152,143 @@ def _equitable_1d(delta, x_lo, x_hi, x):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def _threshold(work, n, need):  # pragma: no cover - compiled
-    """Weighted selection on ``work[:n]`` (positive values, permuted in place).
+def _before(key, i, j):  # pragma: no cover - compiled
+    """Sparse order: larger headroom first, ties by lower index."""
+    return key[i] > key[j] or (key[i] == key[j] and i < j)
 
-    Returns ``(v, g)``: the value ``v`` of the last facility needed when taking values in
-    descending order until their sum reaches ``need`` (``0 < need < sum``), and ``g`` the sum
-    of all values strictly greater than ``v``. Expected O(n) (quickselect with a 3-way
-    partition, median-of-three pivot), so no full sort is needed.
+
+@njit(cache=True, nogil=True)
+def _order(bound, sign, perm, key, iwork, mark):  # pragma: no cover - compiled
+    """Bring ``perm`` into the sparse order of the headroom ``a = sign * bound``.
+
+    ``perm``/``key`` hold the order and the headrooms it was sorted by at the last call; only
+    facilities whose headroom changed since then (in a dispatch run: the few that moved near
+    a capacity limit) are taken out, sorted and merged back -- O(m + c log c) for c changes,
+    a full stable sort when many changed. The order is unique (a strict total order), so the
+    result never depends on the stored state, only the cost does.
     """
-    lo = 0
-    hi = n
-    acc = 0.0  # sum of values known to be > every value in work[lo:hi]
-    while True:
-        a = work[lo]
-        b = work[(lo + hi) // 2]
-        c = work[hi - 1]
-        # median of three
-        if a < b:
-            if b < c:
-                p = b
-            elif a < c:
-                p = c
-            else:
-                p = a
-        else:
-            if a < c:
-                p = a
-            elif b < c:
-                p = c
-            else:
-                p = b
-        # 3-way partition of work[lo:hi] into [> p][== p][< p]
-        i = lo
-        lt = lo  # work[lo:lt] > p
-        gt = hi  # work[gt:hi] < p
-        s_gt = 0.0
-        while i < gt:
-            v = work[i]
-            if v > p:
-                s_gt += v
-                work[i] = work[lt]
-                work[lt] = v
-                lt += 1
-                i += 1
-            elif v < p:
-                gt -= 1
-                work[i] = work[gt]
-                work[gt] = v
-            else:
-                i += 1
-        s_eq = p * (gt - lt)
-        if acc + s_gt >= need:
-            hi = lt  # the threshold is among the larger values (non-empty since s_gt > 0)
-        elif acc + s_gt + s_eq >= need:
-            return p, acc + s_gt
-        else:
-            acc += s_gt + s_eq
-            lo = gt
-            if lo >= hi:  # rounding: need marginally above the total
-                return 0.0, acc
-
-
-@njit(cache=True, nogil=True)
-def _sparse_side(delta, bound, sign, x, work):  # pragma: no cover - compiled
-    """Prop. 3 on one side: ``a = sign*bound >= 0`` is the headroom, ``need = sign*delta > 0``."""
-    m = x.shape[0]
-    need = sign * delta
-    n = 0
-    total = 0.0
-    for i in range(m):
+    m = perm.shape[0]
+    chg = iwork[0]
+    nc = 0
+    for i in range(m):  # branch-free collection of the changed facilities
         a = sign * bound[i]
-        if a > 0.0:
-            work[n] = a
-            n += 1
-            total += a
-    if need >= total:  # insufficient (or exactly sufficient): everyone at the bound
-        for i in range(m):
-            x[i] = bound[i]
+        chg[nc] = i
+        nc += a != key[i]
+    if nc == 0:
         return
-    v, g = _threshold(work, n, need)
-    rest = need - g  # to be taken from facilities with headroom == v, lower index first
-    for i in range(m):
-        a = sign * bound[i]
-        if a > v:
-            x[i] = bound[i]
-        elif a == v and rest > 0.0:
-            if rest >= v:
-                x[i] = bound[i]
-                rest -= v
-            else:
-                x[i] = sign * rest
-                rest = 0.0
+    if nc > 32 and 8 * nc > m:  # many changes (episode start): full stable sort
+        for i in range(m):
+            key[i] = sign * bound[i]
+        neg = np.empty(m)
+        for i in range(m):
+            neg[i] = -key[i]
+        perm[:] = np.argsort(neg, kind="mergesort")  # stable: ties by lower index
+        return
+    for c in range(nc):
+        mark[chg[c]] = True
+    keep = iwork[1]
+    w = 0
+    for j in range(m):  # unchanged facilities keep their relative order
+        p = perm[j]
+        keep[w] = p
+        w += not mark[p]
+    for c in range(nc):
+        i = chg[c]
+        mark[i] = False
+        key[i] = sign * bound[i]
+    # insertion sort of the changed ones (few)
+    for c in range(1, nc):
+        p = chg[c]
+        q = c - 1
+        while q >= 0 and _before(key, p, chg[q]):
+            chg[q + 1] = chg[q]
+            q -= 1
+        chg[q + 1] = p
+    # merge
+    u = 0
+    c = 0
+    for j in range(m):
+        if c < nc and (u >= w or _before(key, chg[c], keep[u])):
+            perm[j] = chg[c]
+            c += 1
         else:
-            x[i] = 0.0
+            perm[j] = keep[u]
+            u += 1
 
 
 @njit(cache=True, nogil=True)
-def _sparse_1d(delta, x_lo, x_hi, x, work):  # pragma: no cover - compiled
-    """Prop. 3 for one step (bounds with ``x_lo <= 0 <= x_hi``); ``work`` is scratch (m,)."""
+def _sparse_side(delta, bound, sign, x, perm, key, iwork, mark):  # pragma: no cover - compiled
+    """Prop. 3 on one side, literally: walk the facilities in the sparse order (headroom
+    ``a = sign*bound`` descending, ties lower index first), moving each fully until ``need =
+    sign*delta`` is met, the last one by the remainder; everyone else 0. When the walk runs
+    out of headroom every facility is at its bound (insufficient resources)."""
+    _order(bound, sign, perm, key, iwork, mark)
+    m = x.shape[0]
+    for i in range(m):
+        x[i] = 0.0
+    need = sign * delta
+    acc = 0.0
+    for j in range(m):
+        i = perm[j]
+        a = key[i]
+        if a <= 0.0:
+            return
+        if acc + a >= need:
+            r = need - acc
+            x[i] = bound[i] if r >= a else sign * r  # (r > a only by rounding)
+            return
+        x[i] = bound[i]
+        acc += a
+
+
+@njit(cache=True, nogil=True)
+def _sparse_1d(delta, x_lo, x_hi, x, perm, key, iwork, mark):  # pragma: no cover - compiled
+    """Prop. 3 for one step (bounds with ``x_lo <= 0 <= x_hi``).
+
+    ``perm``/``key`` (2, m) are the cached sparse orders of the Reg-Up (row 0) and Reg-Down
+    (row 1) headroom, ``iwork`` (2, m) and ``mark`` (m,) scratch: see :func:`_order`.
+    """
     if delta > 0.0:
-        _sparse_side(delta, x_hi, 1.0, x, work)
+        _sparse_side(delta, x_hi, 1.0, x, perm[1], key[1], iwork, mark)
     elif delta < 0.0:
-        _sparse_side(delta, x_lo, -1.0, x, work)
+        _sparse_side(delta, x_lo, -1.0, x, perm[0], key[0], iwork, mark)
     else:
         for i in range(x.shape[0]):
             x[i] = 0.0
 
 
 @njit(cache=True, nogil=True)
+def _sparse_state(m):  # pragma: no cover - compiled
+    """Fresh sparse-order cache for ``m`` facilities (NaN keys: the first call sorts)."""
+    perm = np.empty((2, m), dtype=np.int64)
+    for i in range(m):
+        perm[0, i] = i
+        perm[1, i] = i
+    key = np.full((2, m), np.nan)
+    return perm, key, np.empty((2, m), dtype=np.int64), np.zeros(m, dtype=np.bool_)
+
+
+@njit(cache=True, nogil=True)
 def _allocate_rows(method, delta, x_lo, x_hi, x):  # pragma: no cover - compiled
     """Apply rule ``method`` (0 equitable, 1 sparse) row by row: delta (n,), bounds (n, m)."""
-    work = np.empty(x.shape[1])
+    perm, key, iwork, mark = _sparse_state(x.shape[1])
     for r in range(x.shape[0]):
         if method == 0:
             _equitable_1d(delta[r], x_lo[r], x_hi[r], x[r])
         else:
-            _sparse_1d(delta[r], x_lo[r], x_hi[r], x[r], work)
+            _sparse_1d(delta[r], x_lo[r], x_hi[r], x[r], perm, key, iwork, mark)
 
 
 @njit(cache=True, nogil=True)
-def _step_1d(method, delta, d, c_up, c_dn, r_lo, r_hi, x_lo, x_hi, x, work):  # pragma: no cover
+def _step_1d(method, delta, d, c_up, c_dn, r_lo, r_hi, x_lo, x_hi, x, perm, key, iwork, mark):  # pragma: no cover
     """One controller step: bounds, allocation, ``d += x`` (clamped to the capacity box)."""
     _bounds_1d(d, c_up, c_dn, r_lo, r_hi, x_lo, x_hi)
     if method == 0:
         _equitable_1d(delta, x_lo, x_hi, x)
     else:
-        _sparse_1d(delta, x_lo, x_hi, x, work)
+        _sparse_1d(delta, x_lo, x_hi, x, perm, key, iwork, mark)
     for i in range(d.shape[0]):
-        v = d[i] + x[i]
-        if v > c_dn[i]:
-            v = c_dn[i]
-        elif v < -c_up[i]:
-            v = -c_up[i]
-        d[i] = v
+        d[i] = min(c_dn[i], max(-c_up[i], d[i] + x[i]))
 
 
 @njit(cache=True, nogil=True)
@@ -290,34 +309,31 @@ def _run(method, delta, episode, d0, c_up, c_dn, r_lo, r_hi, keep, x_out, d_out,
     x = np.empty(m)
     x_lo = np.empty(m)
     x_hi = np.empty(m)
-    work = np.empty(m)
+    perm, key, iwork, mark = _sparse_state(m)
     prev = -1
+    eu = e_up[0]
+    ed = e_dn[0]
     for t in range(n):
         e = episode[t]
         if e != prev:
             for i in range(m):
                 d[i] = d0[i]
             prev = e
-        _step_1d(method, delta[t], d, c_up, c_dn, r_lo, r_hi, x_lo, x_hi, x, work)
-        s = 0.0
+            eu = e_up[e]
+            ed = e_dn[e]
+        _step_1d(method, delta[t], d, c_up, c_dn, r_lo, r_hi, x_lo, x_hi, x, perm, key, iwork, mark)
         k = 0
-        for i in range(m):
+        for i in range(m):  # branch-free so that it vectorises
             xi = x[i]
             di = d[i]
-            s += xi
-            if xi != 0.0:
-                k += 1
-                moved_steps[i] += 1
-                movement[i] += abs(xi)
-            if di > 0.0:
-                e_dn[e, i] += di
-                if di >= c_dn[i]:
-                    cap_steps[i] += 1
-            elif di < 0.0:
-                e_up[e, i] += di
-                if di <= -c_up[i]:
-                    cap_steps[i] += 1
-        sum_x[t] = s
+            moved = xi != 0.0
+            k += moved
+            moved_steps[i] += moved
+            movement[i] += abs(xi)
+            ed[i] += max(di, 0.0)
+            eu[i] += min(di, 0.0)
+            cap_steps[i] += ((di > 0.0) & (di >= c_dn[i])) | ((di < 0.0) & (di <= -c_up[i]))
+        sum_x[t] = _sum(x)
         n_moved[t] = k
         if keep:
             for i in range(m):
@@ -476,8 +492,12 @@ def allocate_sparse(delta_mw, x_lo_mw, x_hi_mw) -> np.ndarray:
     For ``delta > 0``: take facilities in descending order of ``x_hi`` -- **ties by lower
     index first** -- moving each fully to ``x_hi`` until the next one would overshoot; that
     one takes the remainder, the rest stay at 0. Symmetrically for ``delta < 0`` with ``x_lo``
-    (most negative first). Beyond the bound sum every facility is at its bound. Implemented
-    with an expected-linear-time weighted selection (no full sort).
+    (most negative first). Beyond the bound sum every facility is at its bound.
+
+    The order is kept between steps (rows here, 4-s steps in :func:`simulate` and
+    :class:`DispatchController`) and only the facilities whose headroom changed are
+    re-inserted, so a step costs O(m + c log c) for c changed facilities instead of a full
+    sort; the result is the same whatever was cached (the order is a strict total order).
 
     Parameters
     ----------
@@ -675,7 +695,7 @@ class DispatchController:
         self.delta_mw = 0.0
         self._x_lo = np.empty(m)
         self._x_hi = np.empty(m)
-        self._work = np.empty(m)
+        self._sparse = _sparse_state(m)  # cached sparse orders: speed only, never the result
 
     def reset(self, d0_mw=None) -> None:
         """Start a new episode: ``d = d0`` (the constructor's, or the one given)."""
@@ -696,7 +716,7 @@ class DispatchController:
         delta = float(as_float_array("delta_mw", delta_mw))
         x = np.empty(len(self.fleet))
         _step_1d(self._code, delta, self.d_mw, self._c_up, self._c_dn, self._r_lo, self._r_hi,
-                 self._x_lo, self._x_hi, x, self._work)
+                 self._x_lo, self._x_hi, x, *self._sparse)
         self.delta_mw = delta
         self.x_mw = x
         return x
