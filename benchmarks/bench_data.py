@@ -8,9 +8,12 @@ Rows:
    CSV + calamine ``read_excel`` of every workbook, nothing checked, nothing stored).
 2. Re-import of the same folder (sha256 no-op) vs the full import.
 3. XLSX engine: one NP4-180-ER workbook read with calamine (what the readers use) vs openpyxl.
-4. ``load()`` of one year of AS prices (35,040 rows, DuckDB scan of Parquet) vs ``pd.read_csv``
-   of the derived tidy CSV holding the same data (and more, as a user would otherwise do).
-5. ``load()`` of all DAM hub/zone prices (836,146 rows) vs ``pd.read_csv`` of the derived wide CSV.
+4. ``load()`` of one year of AS prices (35,040 rows; Parquet scan with row-group pruning) vs
+   what a user does without the store: ``pd.read_csv`` of the derived tidy CSV, UTC parse,
+   filter, melt to the same long table; and vs the bare ``read_csv`` alone (less work: wide,
+   strings, whole file).
+5. ``load()`` of all DAM hub/zone prices (836,146 rows) vs the same two baselines on the
+   derived wide CSV.
 """
 
 from __future__ import annotations
@@ -87,12 +90,28 @@ def main(argv=None) -> int:
         tidy = shared / "ercot/as_prices/ercot_dam_as_mcpc_hourly_2022_2025_tidy.csv"
         wide = shared / "ercot/spp/ercot_dam_spp_hubs_loadzones_hourly_2019_2025_wide.csv"
         r = max(rep, 5) if not args.quick else 2
-        t_l1 = _best(lambda: data.load("ercot_as_prices", "2022-01-01T06:00Z", "2023-01-01T06:00Z", store=store), r)
+        def csv_long(path, t0=None, t1=None):
+            """What a user would do without the store: read, parse UTC, filter, melt to the long table."""
+            df = pd.read_csv(path)
+            t = pd.to_datetime(df["interval_start_utc"], utc=True)
+            if t0 is not None:
+                df, t = df[(t >= t0) & (t < t1)], t[(t >= t0) & (t < t1)]
+            vals = [c for c in df.columns if c not in ("interval_start_utc", "interval_start_local", "delivery_date",
+                                                       "hour_ending", "repeated_hour_flag")]
+            out = df[vals].assign(interval_start_utc=t).melt("interval_start_utc").dropna()
+            return out.sort_values(["interval_start_utc", "variable"])
+
+        y0, y1 = pd.Timestamp("2022-01-01T06:00Z"), pd.Timestamp("2023-01-01T06:00Z")
+        t_l1 = _best(lambda: data.load("ercot_as_prices", y0, y1, store=store), r)
         t_c1 = _best(lambda: pd.read_csv(tidy), r)
-        rows.append(("load() 1 year AS prices (35,040 rows)", f"{t_l1 * 1e3:.1f} ms", f"read_csv tidy CSV {t_c1 * 1e3:.1f} ms", t_c1 / t_l1, "x faster (load)"))
+        t_m1 = _best(lambda: csv_long(tidy, y0, y1), r)
+        rows.append(("load() 1 year AS prices (35,040 rows)", f"{t_l1 * 1e3:.1f} ms", f"read_csv+parse+melt {t_m1 * 1e3:.1f} ms", t_m1 / t_l1, "x faster (load)"))
+        rows.append(("  same, vs bare read_csv of tidy CSV", f"{t_l1 * 1e3:.1f} ms", f"bare read_csv {t_c1 * 1e3:.1f} ms", t_c1 / t_l1, "x faster (load)"))
         t_l2 = _best(lambda: data.load("ercot_dam_spp", store=store), r)
         t_c2 = _best(lambda: pd.read_csv(wide), r)
-        rows.append(("load() all DAM SPP (836,146 rows)", f"{t_l2 * 1e3:.0f} ms", f"read_csv wide CSV {t_c2 * 1e3:.0f} ms", t_c2 / t_l2, "x faster (load)"))
+        t_m2 = _best(lambda: csv_long(wide), r)
+        rows.append(("load() all DAM SPP (836,146 rows)", f"{t_l2 * 1e3:.0f} ms", f"read_csv+parse+melt {t_m2 * 1e3:.0f} ms", t_m2 / t_l2, "x faster (load)"))
+        rows.append(("  same, vs bare read_csv of wide CSV", f"{t_l2 * 1e3:.0f} ms", f"bare read_csv {t_c2 * 1e3:.0f} ms", t_c2 / t_l2, "x faster (load)"))
 
     w = max(len(r[0]) for r in rows)
     print(f"{'case':<{w}}  {'gridminer':<38}  {'baseline (same run)':<30}  ratio")

@@ -71,17 +71,23 @@ XLSX_MAGIC = b"PK\x03\x04"
 
 
 # ----------------------------------------------------------------------------- XLSX
-def _xlsx_engine() -> str:
-    try:
-        import python_calamine  # noqa: F401  (Rust reader, ~6x faster than openpyxl here)
-
-        return "calamine"
-    except ImportError:  # pragma: no cover - calamine is a dependency; openpyxl still works
-        return "openpyxl"
+def _frame(rows: list) -> pd.DataFrame:
+    """First row = header; cells kept as read (str / float / datetime)."""
+    if not rows:
+        return pd.DataFrame()
+    header = [str(c).strip() for c in rows[0]]
+    body = [r for r in rows[1:] if any(c not in ("", None) for c in r)]
+    width = len(header)
+    cols = list(zip(*[(list(r) + [""] * width)[:width] for r in body])) if body else [[] for _ in header]
+    return pd.DataFrame({h: np.asarray(c, dtype=object) for h, c in zip(header, cols)}, columns=header)
 
 
 def read_xlsx_sheets(src, name: str | None = None) -> dict[str, pd.DataFrame]:
-    """Every sheet of a workbook as a DataFrame of strings/numbers (first row = header).
+    """Every sheet of a workbook as a DataFrame of cells (first row = header).
+
+    Uses python-calamine directly (Rust; several times faster than openpyxl on ERCOT's
+    workbooks, and than pandas' calamine wrapper, which converts cell by cell); falls back to
+    openpyxl through pandas when calamine is not installed.
 
     Raises
     ------
@@ -91,22 +97,30 @@ def read_xlsx_sheets(src, name: str | None = None) -> dict[str, pd.DataFrame]:
     name, data = open_source(src, name)
     check_not_empty(name, data)
     try:
-        sheets = pd.read_excel(io.BytesIO(data), sheet_name=None, header=None, dtype=object, engine=_xlsx_engine())
+        from python_calamine import CalamineWorkbook
+    except ImportError:  # pragma: no cover - calamine is a dependency
+        CalamineWorkbook = None
+    try:
+        if CalamineWorkbook is not None:
+            wb = CalamineWorkbook.from_filelike(io.BytesIO(data))
+            return {sheet: _frame(wb.get_sheet_by_name(sheet).to_python()) for sheet in wb.sheet_names}
+        sheets = pd.read_excel(io.BytesIO(data), sheet_name=None, header=None, dtype=object, engine="openpyxl")
     except Exception as exc:  # engines raise many types for corrupt files
         raise DataFormatError(name, f"not a readable XLSX workbook ({type(exc).__name__}: {exc})") from exc
-    out = {}
-    for sheet, raw in sheets.items():
-        if raw.shape[0] == 0:
-            out[sheet] = pd.DataFrame()
-            continue
-        df = raw.iloc[1:].reset_index(drop=True)
-        df.columns = [str(c).strip() for c in raw.iloc[0]]
-        out[sheet] = df.dropna(how="all")
-    return out
+    return {sheet: _frame(raw.fillna("").values.tolist()) for sheet, raw in sheets.items()}
 
 
 def _sheet_where(sheet: str):
     return lambda i: f"sheet {sheet!r} row {int(i) + 2}"
+
+
+def _stack_sheets(sheets: list[tuple[str, pd.DataFrame]], header):
+    """Concatenate checked sheets (parsed in one pass) with a locator back to sheet and row."""
+    df = pd.concat([d[list(header)] for _, d in sheets], ignore_index=True)
+    names = np.concatenate([np.full(len(d), k) for k, (_, d) in enumerate(sheets)])
+    rows = np.concatenate([np.arange(len(d)) for _, d in sheets])
+    labels = [n for n, _ in sheets]
+    return df, (lambda i: f"sheet {labels[names[int(i)]]!r} row {rows[int(i)] + 2}")
 
 
 def _each_sheet(name: str, sheets: dict[str, pd.DataFrame], header: tuple[str, ...], what: str,
@@ -295,7 +309,7 @@ def read_dam_spp(src, name: str | None = None) -> pd.DataFrame:
     name, data = open_source(src, name)
     if data[:4] == XLSX_MAGIC:
         sheets = _each_sheet(name, read_xlsx_sheets(data, name), SPP_LONG, "NP4-180-ER", expected_names=MONTHS)
-        df = pd.concat([_parse_spp_long(name, d, _sheet_where(s)) for s, d in sheets], ignore_index=True)
+        df = _parse_spp_long(name, *_stack_sheets(sheets, SPP_LONG))
         return finish("ercot_dam_spp", df, name)
     df = read_csv_text(name, data)
     if "Geo" in df.columns:
@@ -317,7 +331,7 @@ def read_rtm_spp(src, name: str | None = None) -> pd.DataFrame:
     name, data = open_source(src, name)
     if data[:4] == XLSX_MAGIC:
         sheets = _each_sheet(name, read_xlsx_sheets(data, name), RTM_LONG, "NP6-785-ER")
-        df = pd.concat([_parse_rtm_long(name, d, _sheet_where(s)) for s, d in sheets], ignore_index=True)
+        df = _parse_rtm_long(name, *_stack_sheets(sheets, RTM_LONG))
         return finish("ercot_rtm_spp", df, name)
     df = read_csv_text(name, data)
     if "Geo" in df.columns:
