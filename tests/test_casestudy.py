@@ -17,7 +17,13 @@ from gridminer.casestudy.deployment import PAPER_EPS_DN, PAPER_EPS_UP, deploymen
 from gridminer.casestudy.market import assemble_hourly, local_keys, select_period
 from gridminer.casestudy.strategies import STRATEGIES, backtest, cvar_allocation, settle
 from gridminer.casestudy.sweeps import cell_worth_sums, cell_worth_sums_numpy, sweep
-from gridminer.casestudy.worth import Economics, choice_grid, expected_worth, rate_of_return, trailing_same_hour_mean
+from gridminer.casestudy.worth import (
+    Economics,
+    choice_grid,
+    expected_worth,
+    rate_of_return,
+    trailing_same_hour_mean,
+)
 
 
 @pytest.fixture(scope="module")
@@ -230,8 +236,8 @@ def test_sweep_kernel_equals_numpy_reference(demo_hourly):
     h = select_period(demo_hourly, "2021-01-01", "2021-04-01")
     dep = deployment_rates(h)
     b, e, lam = [np.nan, 15000.0, 60000.0], [120.0, 200.0], [np.nan, 40.0]
-    su, sd, cells = cell_worth_sums(h, dep, b, e, lam)
-    su2, sd2, cells2 = cell_worth_sums_numpy(h, dep, b, e, lam)
+    su, sd, _ = cell_worth_sums(h, dep, b, e, lam)
+    su2, sd2, _ = cell_worth_sums_numpy(h, dep, b, e, lam)
     np.testing.assert_allclose(su, su2, rtol=1e-11, atol=1e-7)
     np.testing.assert_allclose(sd, sd2, rtol=1e-11, atol=1e-7)
 
@@ -284,3 +290,17 @@ def test_hour_vs_month_separation_hand_grid():
     assert s["purity_by_hour"] == 1.0 and s["purity_by_month"] == 0.5 and s["both_products"]
     assert s["regdn_hours"] == [2, 3, 4] and s["regup_hours"] == [7, 8, 17]
     assert math.isclose(s["cells"], 24)
+
+
+def test_dispatch_deployment_takes_the_engine_rates(demo_hourly):
+    from gridminer import dispatch
+
+    freq = dispatch.synthetic_frequency(900, seed=3)
+    fleet = dispatch.Fleet(name=["f"], c_up_mw=[5.0], c_dn_mw=[5.0], ramp_up_mw_per_s=[1.0], ramp_dn_mw_per_s=[1.0])
+    m = dispatch.simulate(freq, fleet).metrics()
+    d = deployment_rates(demo_hourly, "dispatch", frequency_hz=freq, fleet=fleet)
+    assert d.source == "dispatch" and "dispatch engine" in d.description
+    assert d.realised_up[0] == pytest.approx(m["deployment_rate_up"]) and d.realised_dn[0] == pytest.approx(m["deployment_rate_dn"])
+    assert d.realised_up[0] < 0 < d.realised_dn[0]
+    with pytest.raises(ValueError, match="needs frequency_hz"):
+        deployment_rates(demo_hourly, "dispatch")

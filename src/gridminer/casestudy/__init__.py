@@ -20,20 +20,25 @@ from gridminer.casestudy.deployment import DeploymentRates, deployment_rates
 from gridminer.casestudy.market import assemble_hourly, select_period
 from gridminer.casestudy.strategies import STRATEGIES, BacktestResult, backtest
 from gridminer.casestudy.sweeps import SweepResult, sweep
-from gridminer.casestudy.worth import Economics, WorthEstimate, choice_grid, expected_worth
+from gridminer.casestudy.worth import (
+    Economics,
+    WorthEstimate,
+    choice_grid,
+    expected_worth,
+)
 
 __all__ = [
-    "assemble_hourly",
-    "select_period",
-    "DeploymentRates",
-    "deployment_rates",
-    "Economics",
-    "WorthEstimate",
-    "expected_worth",
-    "choice_grid",
     "STRATEGIES",
     "BacktestResult",
-    "backtest",
+    "DeploymentRates",
+    "Economics",
     "SweepResult",
+    "WorthEstimate",
+    "assemble_hourly",
+    "backtest",
+    "choice_grid",
+    "deployment_rates",
+    "expected_worth",
+    "select_period",
     "sweep",
 ]

@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-__all__ = ["SYNTHETIC_LABEL", "DEMO_PARAMETERS", "synthetic_market"]
+__all__ = ["DEMO_PARAMETERS", "SYNTHETIC_LABEL", "synthetic_market"]
 
 SYNTHETIC_LABEL = "SYNTHETIC DATA"
 

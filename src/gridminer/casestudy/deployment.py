@@ -31,7 +31,7 @@ import pandas as pd
 
 from gridminer._validation import as_float_array, check_choice
 
-__all__ = ["PAPER_EPS_UP", "PAPER_EPS_DN", "DeploymentRates", "deployment_rates", "has_measured_deployment"]
+__all__ = ["PAPER_EPS_DN", "PAPER_EPS_UP", "DeploymentRates", "deployment_rates", "has_measured_deployment"]
 
 #: Paper Table I, 2022 Reg-Up deployment rate (16 %), as the signed ε_up.
 PAPER_EPS_UP = -0.16
@@ -68,7 +68,7 @@ class DeploymentRates:
     by_hour_up: np.ndarray = field(default_factory=lambda: np.full(24, np.nan))
     by_hour_dn: np.ndarray = field(default_factory=lambda: np.full(24, np.nan))
 
-    def subset(self, mask) -> "DeploymentRates":
+    def subset(self, mask) -> DeploymentRates:
         """The rates of the rows selected by boolean ``mask`` (same source and description)."""
         m = np.asarray(mask, bool)
         return DeploymentRates(self.expected_up[m], self.expected_dn[m], self.realised_up[m], self.realised_dn[m],
@@ -178,7 +178,7 @@ def deployment_rates(
         return _flat(n, eu, ed, "flat", f"ASSUMPTION: flat deployment rates Reg-Up {-eu:.0%}, Reg-Down {ed:.0%} (user setting).")
     # dispatch
     try:
-        from gridminer import dispatch  # noqa: PLC0415
+        from gridminer import dispatch
     except ImportError as exc:
         raise ValueError("method='dispatch': gridminer.dispatch is not available in this installation") from exc
     if frequency_hz is None or fleet is None:

@@ -16,25 +16,25 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-from matplotlib.colors import ListedColormap  # noqa: E402
-from matplotlib.patches import Patch  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from matplotlib.colors import ListedColormap
+from matplotlib.patches import Patch
 
 __all__ = [
     "COLORS",
     "STYLE",
-    "save",
-    "missing_figure",
     "capacity_deployed",
-    "reg_prices",
-    "profit_margin_example",
-    "max_reward",
     "choices_btc_scenarios",
-    "profit_per_btc",
-    "strategy_comparison",
     "cumulative_profit",
+    "max_reward",
+    "missing_figure",
+    "profit_margin_example",
+    "profit_per_btc",
+    "reg_prices",
+    "save",
+    "strategy_comparison",
 ]
 
 COLORS = {"regup": "#1f5fa8", "regdn": "#e07b24", "neither": "#d9d9d9", "nodata": "#ffffff", "loss": "#b22222", "btc": "#444444"}

@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-__all__ = ["LOCAL_TZ", "PRODUCTS", "assemble_hourly", "local_keys", "span_of", "select_period"]
+__all__ = ["LOCAL_TZ", "PRODUCTS", "assemble_hourly", "local_keys", "select_period", "span_of"]
 
 LOCAL_TZ = "America/Chicago"
 PRODUCTS = ("REGUP", "REGDN", "RRS", "NSPIN", "ECRS")
@@ -106,7 +106,7 @@ def assemble_hourly(
         Only hours with both a Reg-Up and a Reg-Down price are kept.
     btc_price : DataFrame, optional
         ``btc_price``: ``date``, ``price_usd`` (daily, UTC days). Missing days are carried
-        forward from the last known close.
+        forward from the last known close (never past the last stored day).
     btc_difficulty : DataFrame, optional
         ``btc_difficulty``: ``date``, ``difficulty`` (daily); carried forward.
     dam_spp : DataFrame, optional
@@ -161,7 +161,9 @@ def assemble_hourly(
     ):
         if frame is not None and len(frame):
             daily = _daily(frame, name, value)
-            full = daily.reindex(pd.date_range(daily.index[0], max(daily.index[-1], utc_day.max()), freq="D")).ffill()
+            # gaps inside the record are carried forward (e.g. 2025-04-08 of the BTC file); nothing
+            # is extrapolated past the last stored day
+            full = daily.reindex(pd.date_range(daily.index[0], daily.index[-1], freq="D")).ffill()
             out[col] = full.reindex(utc_day).to_numpy()
             if col == "btc_price_usd":
                 op_day = pd.DatetimeIndex(idx.tz_convert(LOCAL_TZ).tz_localize(None).normalize())

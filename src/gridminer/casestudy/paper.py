@@ -18,15 +18,15 @@ from gridminer.casestudy.worth import Economics, choice_grid, expected_worth
 
 __all__ = [
     "PAPER",
-    "table1",
-    "table2",
-    "share_hours_above",
+    "capacity_by_hour",
+    "choice_grids",
     "exceedance",
+    "hour_vs_month_separation",
     "potential_profit",
     "profit_margin_example",
-    "choice_grids",
-    "hour_vs_month_separation",
-    "capacity_by_hour",
+    "share_hours_above",
+    "table1",
+    "table2",
 ]
 
 #: Numbers stated in the paper (arXiv 2303.09081), with where they are stated.

@@ -10,7 +10,7 @@ from __future__ import annotations
 import html
 from pathlib import Path
 
-__all__ = ["write_report", "render_report"]
+__all__ = ["render_report", "write_report"]
 
 _CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222;line-height:1.45}

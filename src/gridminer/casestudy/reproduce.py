@@ -27,7 +27,6 @@ import json
 import math
 import os
 import time
-from contextlib import nullcontext
 from pathlib import Path
 
 import numpy as np
@@ -36,7 +35,7 @@ from pydantic import Field, field_validator
 
 from gridminer.config import Config, save_toml
 
-__all__ = ["ReproduceConfig", "MissingDataError", "load_inputs", "run", "RESULTS_VERSION"]
+__all__ = ["RESULTS_VERSION", "MissingDataError", "ReproduceConfig", "load_inputs", "run"]
 
 #: Version of the results.json layout (bump on any incompatible key change).
 RESULTS_VERSION = 1
@@ -72,7 +71,11 @@ class ReproduceConfig(Config):
     electricity_usd_per_mwh: float = Field(50.0, description="flat electricity price [$/MWh] (5 ¢/kWh)")
     electricity_source: str = Field("flat", description="'flat' or 'dam' (hourly DAM price at settlement_point)")
     settlement_point: str = "HB_HUBAVG"
-    deployment: str = Field("auto", description="auto | measured | paper_2022_flat | flat")
+    deployment: str = Field("auto", description="auto | measured | paper_2022_flat | flat | dispatch")
+    frequency_trace: str | None = Field(None, description="deployment='dispatch': measured frequency file "
+                                        "(timestamp, frequency_hz); unset = seeded SYNTHETIC trace")
+    dispatch_hours: int = Field(24, ge=1, description="deployment='dispatch' without a trace: hours of synthetic frequency")
+    dispatch_ramp_share_per_s: float = Field(0.2, gt=0, description="facility ramp [share of capacity per s] in the dispatch run")
     eps_up: float = Field(-0.16, le=0, ge=-1)
     eps_dn: float = Field(0.25, ge=0, le=1)
     scenario_btc_usd: list[float] = [20000.0, 100000.0]
@@ -101,8 +104,8 @@ class ReproduceConfig(Config):
     @field_validator("deployment")
     @classmethod
     def _dep(cls, v):
-        if v not in ("auto", "measured", "paper_2022_flat", "flat"):
-            raise ValueError("must be one of auto, measured, paper_2022_flat, flat")
+        if v not in ("auto", "measured", "paper_2022_flat", "flat", "dispatch"):
+            raise ValueError("must be one of auto, measured, paper_2022_flat, flat, dispatch")
         return v
 
 
@@ -143,24 +146,53 @@ def load_inputs(cfg: ReproduceConfig, *, console=None, progress: bool = False) -
             frames[series] = data.load(series, store=cfg.store)
         except LookupError:
             info["absent"].append(series)
-    if "ercot_as_prices" not in frames:
-        offline = os.environ.get("GRIDMINER_OFFLINE", "") not in ("", "0")
-        if cfg.fetch and not offline and hasattr(data, "fetch"):
-            for series in ("ercot_as_prices", "btc_price", "btc_difficulty", "ercot_dam_spp"):
-                if series in frames:
-                    continue
-                try:
-                    data.fetch(series, cfg.start, cfg.end, store=cfg.store)
-                    frames[series] = data.load(series, store=cfg.store)
-                    info["fetched"].append(series)
-                    info["absent"].remove(series)
-                except Exception as exc:  # noqa: BLE001 - any failure to fetch ends in the same advice
-                    if series == "ercot_as_prices":
-                        raise MissingDataError(_no_data_message(cfg, f"fetching it failed: {exc}")) from exc
-        else:
-            why = "fetching is disabled (--no-fetch or GRIDMINER_OFFLINE)" if (not cfg.fetch or offline) else "no fetcher"
-            raise MissingDataError(_no_data_message(cfg, why))
+    need = [x for x in ("ercot_as_prices", "btc_price", "btc_difficulty") if x not in frames]
+    offline = os.environ.get("GRIDMINER_OFFLINE", "") not in ("", "0")
+    can_fetch = cfg.fetch and not offline and hasattr(data, "fetch")
+    if need and can_fetch:
+        info["fetch_errors"] = {}
+        for series in need:
+            if console is not None:
+                console.print(f"store lacks {series}: fetching {cfg.start}..{cfg.end} from the publisher", highlight=False)
+            try:
+                data.fetch(series, cfg.start, cfg.end, store=cfg.store, progress=progress, console=console)
+                frames[series] = data.load(series, store=cfg.store)
+                info["fetched"].append(series)
+                info["absent"].remove(series)
+            except Exception as exc:
+                info["fetch_errors"][series] = str(exc)
+                if series == "ercot_as_prices":
+                    raise MissingDataError(_no_data_message(cfg, f"fetching it failed: {exc}")) from exc
+    elif "ercot_as_prices" in need:
+        why = "fetching is disabled (--no-fetch or GRIDMINER_OFFLINE)" if (not cfg.fetch or offline) else "no fetcher"
+        raise MissingDataError(_no_data_message(cfg, why))
     return frames, info
+
+
+def _deployment(cfg: ReproduceConfig, hourly_all: pd.DataFrame):
+    """Deployment rates for the whole table under ``cfg.deployment`` (dispatch: run the engine)."""
+    from gridminer.casestudy.deployment import deployment_rates
+
+    if cfg.deployment != "dispatch":
+        return deployment_rates(hourly_all, cfg.deployment, eps_up=cfg.eps_up, eps_dn=cfg.eps_dn)
+    from gridminer import dispatch
+
+    if cfg.frequency_trace is not None:
+        from gridminer.data.traces import read_frequency_trace
+
+        freq, synthetic = read_frequency_trace(cfg.frequency_trace), False
+    else:
+        freq, synthetic = dispatch.synthetic_frequency(cfg.dispatch_hours * 900, seed=cfg.seed), True
+    c = cfg.capacity_mw
+    fleet = dispatch.Fleet(name=["facility"], c_up_mw=[c], c_dn_mw=[c], ramp_up_mw_per_s=[c * cfg.dispatch_ramp_share_per_s],
+                           ramp_dn_mw_per_s=[c * cfg.dispatch_ramp_share_per_s])
+    rates = deployment_rates(hourly_all, "dispatch", frequency_hz=freq, fleet=fleet, synthetic=synthetic)
+    if synthetic:
+        from dataclasses import replace
+
+        rates = replace(rates, description=rates.description.replace(
+            "on a frequency trace", f"on a SYNTHETIC {cfg.dispatch_hours}-h frequency trace (seed {cfg.seed})"))
+    return rates
 
 
 def _no_data_message(cfg: ReproduceConfig, why: str) -> str:
@@ -182,7 +214,7 @@ def _span(frames: dict, hourly: pd.DataFrame) -> dict:
             continue
         tcol = "interval_start_utc" if "interval_start_utc" in df else "date"
         t = pd.to_datetime(df[tcol], utc=True)
-        entry = {"first": t.min().isoformat(), "last": t.max().isoformat(), "rows": int(len(df))}
+        entry = {"first": t.min().isoformat(), "last": t.max().isoformat(), "rows": len(df)}
         if "product" in df:
             entry["products"] = {
                 str(p): {"first": g.min().isoformat(), "last": g.max().isoformat(), "rows": int(g.size)}
@@ -281,11 +313,10 @@ def run(cfg: ReproduceConfig, out: str | Path, *, console=None, progress: bool =
     """
     from gridminer.casestudy import figures as F
     from gridminer.casestudy import paper, report
-    from gridminer.casestudy.deployment import deployment_rates
-    from gridminer.casestudy.market import assemble_hourly, select_period
+    from gridminer.casestudy.market import assemble_hourly
     from gridminer.casestudy.strategies import STRATEGY_LABELS, backtest
     from gridminer.casestudy.sweeps import sweep
-    from gridminer.casestudy.worth import Economics, rate_of_return
+    from gridminer.casestudy.worth import Economics
 
     out = Path(out)
     figdir = out / "figures"
@@ -305,7 +336,7 @@ def run(cfg: ReproduceConfig, out: str | Path, *, console=None, progress: bool =
                 dam_spp=frames.get("ercot_dam_spp"), as_procured=procured,
                 regulation_deployed=frames.get("ercot_regulation_deployed"), settlement_point=cfg.settlement_point,
             )
-            dep_all = deployment_rates(hourly_all, cfg.deployment, eps_up=cfg.eps_up, eps_dn=cfg.eps_dn)
+            dep_all = _deployment(cfg, hourly_all)
             mask = np.asarray(
                 (hourly_all["local_date"] >= pd.Timestamp(cfg.start)) & (hourly_all["local_date"] < pd.Timestamp(cfg.end)))
             hourly = hourly_all.loc[mask]

@@ -34,9 +34,14 @@ import pandas as pd
 from gridminer import participation
 from gridminer._validation import as_float_array, check_choice
 from gridminer.casestudy.deployment import DeploymentRates
-from gridminer.casestudy.worth import Economics, _day_hour_matrix, expected_worth, rate_of_return
+from gridminer.casestudy.worth import (
+    Economics,
+    _day_hour_matrix,
+    expected_worth,
+    rate_of_return,
+)
 
-__all__ = ["STRATEGIES", "STRATEGY_LABELS", "realised_worth", "settle", "cvar_allocation", "BacktestResult", "backtest"]
+__all__ = ["STRATEGIES", "STRATEGY_LABELS", "BacktestResult", "backtest", "cvar_allocation", "realised_worth", "settle"]
 
 STRATEGIES = (
     "never",

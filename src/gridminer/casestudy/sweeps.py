@@ -38,8 +38,9 @@ __all__ = ["SweepResult", "cell_worth_sums", "cell_worth_sums_numpy", "decide_an
 def _cell_sums_kernel(pi_up, pi_dn, eps_up, eps_dn, ids, n_cells, btc_h, btc_s, inv_e_s, lam_h, lam_s):  # pragma: no cover - compiled
     n_b, n_e, n_l = btc_s.size, inv_e_s.size, lam_s.size
     n_s = n_b * n_e * n_l
-    su = np.zeros((n_cells, n_s))
-    sd = np.zeros((n_cells, n_s))
+    # scenario-major: the cell sums of one scenario are one contiguous row (fits in cache)
+    su = np.zeros((n_s, n_cells))
+    sd = np.zeros((n_s, n_cells))
     n_h = pi_up.size
     for s in numba.prange(n_s):
         ib = s // (n_e * n_l)
@@ -59,8 +60,8 @@ def _cell_sums_kernel(pi_up, pi_dn, eps_up, eps_dn, ids, n_cells, btc_h, btc_s, 
                 wu = pi_up[h] + rho * eps_up[h]
                 wd = pi_dn[h] + rho * (eps_dn[h] - 1.0)
             c = ids[h]
-            su[c, s] += wu
-            sd[c, s] += wd
+            su[s, c] += wu
+            sd[s, c] += wd
     return su, sd
 
 
@@ -101,7 +102,7 @@ def cell_worth_sums(hourly, deployment, btc_usd, mwh_per_btc, electricity_usd_pe
         pu, pdn, np.ascontiguousarray(deployment.realised_up, float), np.ascontiguousarray(deployment.realised_dn, float),
         ids, len(cells), btc_h, b, 1.0 / e, lam_h, lam,
     )
-    return su, sd, cells
+    return su.T, sd.T, cells
 
 
 def cell_worth_sums_numpy(hourly, deployment, btc_usd, mwh_per_btc, electricity_usd_per_mwh, *, chunk: int = 64):
@@ -116,7 +117,7 @@ def cell_worth_sums_numpy(hourly, deployment, btc_usd, mwh_per_btc, electricity_
     n_s, k = bb.size, len(cells)
     su = np.zeros((k, n_s))
     sd = np.zeros((k, n_s))
-    from scipy import sparse  # noqa: PLC0415
+    from scipy import sparse
 
     onehot = sparse.csr_matrix((np.ones(len(ids)), (ids, np.arange(len(ids)))), shape=(k, len(ids)))
     for lo in range(0, n_s, chunk):
@@ -131,8 +132,8 @@ def cell_worth_sums_numpy(hourly, deployment, btc_usd, mwh_per_btc, electricity_
     return su, sd, cells
 
 
-def decide_and_settle(su: np.ndarray, sd: np.ndarray, n_hours: np.ndarray, capacity_mw: float = 1.0):
-    """Decision per cell × scenario with :func:`~gridminer.participation.optimal_capacity`, and its profit.
+def decide_and_settle(su: np.ndarray, sd: np.ndarray, n_hours: np.ndarray, capacity_mw: float = 1.0, *, chunk: int = 512):
+    """Decision per cell × scenario with :func:`gridminer.participation.decide` (Eq. optimal_c), and its profit.
 
     Parameters
     ----------
@@ -142,6 +143,8 @@ def decide_and_settle(su: np.ndarray, sd: np.ndarray, n_hours: np.ndarray, capac
         Hours per cell.
     capacity_mw : float
         C [MW].
+    chunk : int
+        Scenarios decided at once (bounds the temporary memory to ``n_cells × chunk``).
 
     Returns
     -------
@@ -153,13 +156,19 @@ def decide_and_settle(su: np.ndarray, sd: np.ndarray, n_hours: np.ndarray, capac
         Eq. optimal_c codes per cell.
     """
     n = np.asarray(n_hours, float)[:, None]
-    ew_up, ew_dn = su / n, sd / n
-    choice = np.asarray(participation.optimal_choice(ew_up, ew_dn))
-    c_up = np.where(choice == participation.CHOICE_REGUP, capacity_mw, 0.0)
-    c_dn = np.where(choice == participation.CHOICE_REGDN, capacity_mw, 0.0)
-    profit = (c_up * su + c_dn * sd).sum(axis=0)
-    hours_up = ((choice == participation.CHOICE_REGUP) * n).sum(axis=0)
-    hours_dn = ((choice == participation.CHOICE_REGDN) * n).sum(axis=0)
+    n_s = su.shape[1]
+    profit = np.empty(n_s)
+    hours_up = np.empty(n_s)
+    hours_dn = np.empty(n_s)
+    choice = np.empty(su.shape, dtype=np.int8)
+    for lo in range(0, n_s, chunk):
+        sl = slice(lo, min(lo + chunk, n_s))
+        u, d = np.ascontiguousarray(su[:, sl]), np.ascontiguousarray(sd[:, sl])
+        ch, c_up, c_dn, _ = participation.decide(u / n, d / n, capacity_mw)
+        choice[:, sl] = ch
+        profit[sl] = (c_up * u + c_dn * d).sum(axis=0)
+        hours_up[sl] = ((ch == participation.CHOICE_REGUP) * n).sum(axis=0)
+        hours_dn[sl] = ((ch == participation.CHOICE_REGDN) * n).sum(axis=0)
     return profit, hours_up, hours_dn, choice
 
 

@@ -34,12 +34,12 @@ from gridminer.casestudy.deployment import DeploymentRates
 __all__ = [
     "INFORMATION_SETS",
     "Economics",
-    "rate_of_return",
-    "cell_ids",
     "WorthEstimate",
-    "expected_worth",
-    "trailing_same_hour_mean",
+    "cell_ids",
     "choice_grid",
+    "expected_worth",
+    "rate_of_return",
+    "trailing_same_hour_mean",
 ]
 
 INFORMATION_SETS = ("in_sample", "out_of_sample")
