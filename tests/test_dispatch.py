@@ -360,3 +360,21 @@ def test_series_input_splits_clock_hours_and_chunks_agree(monkeypatch):
     assert calls[-1] == (1450, 1450) and len(calls) >= 2
     np.testing.assert_array_equal(rc.d_mw, r.d_mw)
     assert rc.metrics() == r.metrics()
+
+
+def test_sparse_order_cache_large_fleet_matches_paper_algorithm():
+    """m = 300 exercises both cache paths (few changed facilities: merge; episode start: full
+    sort); every step equals Prop. 3 computed from scratch with a stable sort."""
+    rng = np.random.default_rng(11)
+    m = 300
+    fleet = Fleet([f"f{i}" for i in range(m)], np.round(rng.uniform(0, 20, m)), np.round(rng.uniform(0, 20, m)),
+                  np.round(rng.uniform(0, 2, m), 1), np.round(rng.uniform(0, 2, m), 1))
+    f = synthetic_frequency(2 * 300, seed=12, sigma_hz=0.03).reshape(2, 300)
+    r = simulate(f, fleet, "sparse", beta_mw_per_hz=2000.0)
+    r_lo, r_hi = fleet.ramp_bounds()
+    for e in range(2):
+        d = np.zeros(m)
+        for t in range(300):
+            x_lo, x_hi = step_bounds(d, fleet.c_up_mw, fleet.c_dn_mw, r_lo, r_hi)
+            np.testing.assert_array_equal(r.x_mw[e, t], _sparse_naive(r.delta_mw[e, t], x_lo, x_hi))
+            d = r.d_mw[e, t]

@@ -158,17 +158,20 @@ def _before(key, i, j):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def _order(bound, sign, perm, key, iwork, mark):  # pragma: no cover - compiled
+def _order(bound, sign, perm, key, iwork):  # pragma: no cover - compiled
     """Bring ``perm`` into the sparse order of the headroom ``a = sign * bound``.
 
     ``perm``/``key`` hold the order and the headrooms it was sorted by at the last call; only
     facilities whose headroom changed since then (in a dispatch run: the few that moved near
-    a capacity limit) are taken out, sorted and merged back -- O(m + c log c) for c changes,
-    a full stable sort when many changed. The order is unique (a strict total order), so the
-    result never depends on the stored state, only the cost does.
+    a capacity limit) are located by binary search, taken out, sorted and merged back with
+    block copies -- O(c log m) comparisons and O(m) copying for c changes; a full stable
+    sort when most changed (episode start). The order is unique (a strict total order), so
+    the result never depends on the stored state, only the cost does.
     """
     m = perm.shape[0]
     chg = iwork[0]
+    keep = iwork[1]
+    pos = iwork[2]
     nc = 0
     for i in range(m):  # branch-free collection of the changed facilities
         a = sign * bound[i]
@@ -176,53 +179,92 @@ def _order(bound, sign, perm, key, iwork, mark):  # pragma: no cover - compiled
         nc += a != key[i]
     if nc == 0:
         return
-    if nc > 32 and 8 * nc > m:  # many changes (episode start): full stable sort
-        for i in range(m):
-            key[i] = sign * bound[i]
+    first = chg[0]
+    if key[first] != key[first] or 2 * nc > m:  # no order yet (NaN keys), or most changed
         neg = np.empty(m)
         for i in range(m):
+            key[i] = sign * bound[i]
             neg[i] = -key[i]
         perm[:] = np.argsort(neg, kind="mergesort")  # stable: ties by lower index
         return
-    for c in range(nc):
-        mark[chg[c]] = True
-    keep = iwork[1]
-    w = 0
-    for j in range(m):  # unchanged facilities keep their relative order
-        p = perm[j]
-        keep[w] = p
-        w += not mark[p]
+    # where the changed ones sit now (old keys), ascending
     for c in range(nc):
         i = chg[c]
-        mark[i] = False
+        lo = 0
+        hi = m
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if _before(key, perm[mid], i):
+                lo = mid + 1
+            else:
+                hi = mid
+        pos[c] = lo
+    if nc > 16:
+        pos[:nc] = np.sort(pos[:nc])
+    else:
+        for c in range(1, nc):  # insertion sort (few)
+            p = pos[c]
+            q = c - 1
+            while q >= 0 and pos[q] > p:
+                pos[q + 1] = pos[q]
+                q -= 1
+            pos[q + 1] = p
+    # the unchanged keep their relative order
+    w = 0
+    start = 0
+    for c in range(nc):
+        p = pos[c]
+        keep[w:w + p - start] = perm[start:p]
+        w += p - start
+        start = p + 1
+    keep[w:w + m - start] = perm[start:m]
+    w += m - start
+    # new keys, changed ones sorted among themselves
+    for c in range(nc):
+        i = chg[c]
         key[i] = sign * bound[i]
-    # insertion sort of the changed ones (few)
-    for c in range(1, nc):
-        p = chg[c]
-        q = c - 1
-        while q >= 0 and _before(key, p, chg[q]):
-            chg[q + 1] = chg[q]
-            q -= 1
-        chg[q + 1] = p
-    # merge
+    if nc > 16:  # chg is in index order, so a stable sort on -key breaks ties by index
+        sub = chg[:nc].copy()
+        neg = np.empty(nc)
+        for c in range(nc):
+            neg[c] = -key[sub[c]]
+        chg[:nc] = sub[np.argsort(neg, kind="mergesort")]
+    else:
+        for c in range(1, nc):
+            p = chg[c]
+            q = c - 1
+            while q >= 0 and _before(key, p, chg[q]):
+                chg[q + 1] = chg[q]
+                q -= 1
+            chg[q + 1] = p
+    # merge: binary search of each changed one's place, block copies in between
+    j = 0
     u = 0
-    c = 0
-    for j in range(m):
-        if c < nc and (u >= w or _before(key, chg[c], keep[u])):
-            perm[j] = chg[c]
-            c += 1
-        else:
-            perm[j] = keep[u]
-            u += 1
+    for c in range(nc):
+        i = chg[c]
+        lo = u
+        hi = w
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if _before(key, keep[mid], i):
+                lo = mid + 1
+            else:
+                hi = mid
+        perm[j:j + lo - u] = keep[u:lo]
+        j += lo - u
+        u = lo
+        perm[j] = i
+        j += 1
+    perm[j:j + w - u] = keep[u:w]
 
 
 @njit(cache=True, nogil=True)
-def _sparse_side(delta, bound, sign, x, perm, key, iwork, mark):  # pragma: no cover - compiled
+def _sparse_side(delta, bound, sign, x, perm, key, iwork):  # pragma: no cover - compiled
     """Prop. 3 on one side, literally: walk the facilities in the sparse order (headroom
     ``a = sign*bound`` descending, ties lower index first), moving each fully until ``need =
     sign*delta`` is met, the last one by the remainder; everyone else 0. When the walk runs
     out of headroom every facility is at its bound (insufficient resources)."""
-    _order(bound, sign, perm, key, iwork, mark)
+    _order(bound, sign, perm, key, iwork)
     m = x.shape[0]
     for i in range(m):
         x[i] = 0.0
@@ -242,16 +284,16 @@ def _sparse_side(delta, bound, sign, x, perm, key, iwork, mark):  # pragma: no c
 
 
 @njit(cache=True, nogil=True)
-def _sparse_1d(delta, x_lo, x_hi, x, perm, key, iwork, mark):  # pragma: no cover - compiled
+def _sparse_1d(delta, x_lo, x_hi, x, perm, key, iwork):  # pragma: no cover - compiled
     """Prop. 3 for one step (bounds with ``x_lo <= 0 <= x_hi``).
 
     ``perm``/``key`` (2, m) are the cached sparse orders of the Reg-Up (row 0) and Reg-Down
-    (row 1) headroom, ``iwork`` (2, m) and ``mark`` (m,) scratch: see :func:`_order`.
+    (row 1) headroom, ``iwork`` (3, m) scratch: see :func:`_order`.
     """
     if delta > 0.0:
-        _sparse_side(delta, x_hi, 1.0, x, perm[1], key[1], iwork, mark)
+        _sparse_side(delta, x_hi, 1.0, x, perm[1], key[1], iwork)
     elif delta < 0.0:
-        _sparse_side(delta, x_lo, -1.0, x, perm[0], key[0], iwork, mark)
+        _sparse_side(delta, x_lo, -1.0, x, perm[0], key[0], iwork)
     else:
         for i in range(x.shape[0]):
             x[i] = 0.0
@@ -265,28 +307,28 @@ def _sparse_state(m):  # pragma: no cover - compiled
         perm[0, i] = i
         perm[1, i] = i
     key = np.full((2, m), np.nan)
-    return perm, key, np.empty((2, m), dtype=np.int64), np.zeros(m, dtype=np.bool_)
+    return perm, key, np.empty((3, m), dtype=np.int64)
 
 
 @njit(cache=True, nogil=True)
 def _allocate_rows(method, delta, x_lo, x_hi, x):  # pragma: no cover - compiled
     """Apply rule ``method`` (0 equitable, 1 sparse) row by row: delta (n,), bounds (n, m)."""
-    perm, key, iwork, mark = _sparse_state(x.shape[1])
+    perm, key, iwork = _sparse_state(x.shape[1])
     for r in range(x.shape[0]):
         if method == 0:
             _equitable_1d(delta[r], x_lo[r], x_hi[r], x[r])
         else:
-            _sparse_1d(delta[r], x_lo[r], x_hi[r], x[r], perm, key, iwork, mark)
+            _sparse_1d(delta[r], x_lo[r], x_hi[r], x[r], perm, key, iwork)
 
 
 @njit(cache=True, nogil=True)
-def _step_1d(method, delta, d, c_up, c_dn, r_lo, r_hi, x_lo, x_hi, x, perm, key, iwork, mark):  # pragma: no cover
+def _step_1d(method, delta, d, c_up, c_dn, r_lo, r_hi, x_lo, x_hi, x, perm, key, iwork):  # pragma: no cover
     """One controller step: bounds, allocation, ``d += x`` (clamped to the capacity box)."""
     _bounds_1d(d, c_up, c_dn, r_lo, r_hi, x_lo, x_hi)
     if method == 0:
         _equitable_1d(delta, x_lo, x_hi, x)
     else:
-        _sparse_1d(delta, x_lo, x_hi, x, perm, key, iwork, mark)
+        _sparse_1d(delta, x_lo, x_hi, x, perm, key, iwork)
     for i in range(d.shape[0]):
         d[i] = min(c_dn[i], max(-c_up[i], d[i] + x[i]))
 
@@ -309,7 +351,7 @@ def _run(method, delta, episode, d0, c_up, c_dn, r_lo, r_hi, keep, x_out, d_out,
     x = np.empty(m)
     x_lo = np.empty(m)
     x_hi = np.empty(m)
-    perm, key, iwork, mark = _sparse_state(m)
+    perm, key, iwork = _sparse_state(m)
     prev = -1
     eu = e_up[0]
     ed = e_dn[0]
@@ -321,7 +363,7 @@ def _run(method, delta, episode, d0, c_up, c_dn, r_lo, r_hi, keep, x_out, d_out,
             prev = e
             eu = e_up[e]
             ed = e_dn[e]
-        _step_1d(method, delta[t], d, c_up, c_dn, r_lo, r_hi, x_lo, x_hi, x, perm, key, iwork, mark)
+        _step_1d(method, delta[t], d, c_up, c_dn, r_lo, r_hi, x_lo, x_hi, x, perm, key, iwork)
         k = 0
         for i in range(m):  # branch-free so that it vectorises
             xi = x[i]
