@@ -191,3 +191,15 @@ def test_every_dst_day_2019_2030(year):
     counts = pd.Series(1, index=date).groupby(level=0).sum()
     assert sorted(counts.unique()) == [23, 24, 25] and (counts == 23).sum() == 1 and (counts == 25).sum() == 1
     assert len(counts) == len(days) and (s == loc.tz_convert("UTC")).all() and (s[1:] == e[:-1]).all()
+
+
+def test_named_readers_accept_the_derived_files(shared_data):
+    spp = ercot.read_dam_spp(shared_data / "ercot/spp/ercot_dam_spp_hubs_loadzones_hourly_2019_2025_wide.csv")
+    assert spp.attrs["series"] == "ercot_dam_spp" and len(spp) == 836_146
+    wb = ercot.read_dam_spp(shared_data / "ercot/spp/DAMLZHBSPP_2023.xlsx")
+    m = wb.merge(spp, on=["interval_start_utc", "settlement_point"])
+    assert len(m) == len(wb) and (m["price_usd_per_mwh_x"] - m["price_usd_per_mwh_y"]).abs().max() < 0.005
+    tidy = ercot.read_dam_as_prices(shared_data / "ercot/as_prices/ercot_dam_as_mcpc_hourly_2022_2025_tidy.csv")
+    y22 = ercot.read_dam_as_prices(shared_data / "ercot/as_prices/DAMASMCPC_2022.csv")
+    m = y22.merge(tidy, on=["interval_start_utc", "product"])
+    assert len(m) == len(y22) and (m["price_usd_per_mw_x"] == m["price_usd_per_mw_y"]).all()

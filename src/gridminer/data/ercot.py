@@ -260,7 +260,8 @@ def read_dam_as_prices(src, name: str | None = None) -> pd.DataFrame:
     Accepts the NP4-181-ER yearly wide report (CSV or XLSX: ``Delivery Date, Hour Ending,
     Repeated Hour Flag, REGDN, REGUP , RRS, NSPIN[, ECRS]``; header names are stripped, so
     ERCOT's ``"REGUP "`` is ``REGUP``) and the NP4-188-CD daily long report (``DeliveryDate,
-    HourEnding, AncillaryType, MCPC, DSTFlag``).
+    HourEnding, AncillaryType, MCPC, DSTFlag``), and the derived tidy CSV (via
+    :func:`read_tidy_hourly`).
 
     Parameters
     ----------
@@ -279,6 +280,8 @@ def read_dam_as_prices(src, name: str | None = None) -> pd.DataFrame:
         sheets = _each_sheet(name, read_xlsx_sheets(data, name), WIDE_TIME, "NP4-181-ER")
         df = pd.concat([_parse_wide_as(name, d, _sheet_where(s)) for s, d in sheets], ignore_index=True)
         return finish("ercot_as_prices", df, name)
+    if "interval_start_utc" in (sniff_header(data, 1) or [[]])[0]:
+        return read_tidy_hourly(data, name, series="ercot_as_prices")
     df = read_csv_text(name, data)
     if "AncillaryType" in df.columns:
         out = _parse_long(name, df, csv_lines(), "MCPC", "price_usd_per_mw", "NP4-188-CD DAM clearing prices for capacity")
@@ -293,7 +296,8 @@ def read_dam_spp(src, name: str | None = None) -> pd.DataFrame:
     Accepts the NP4-180-ER yearly workbook (one sheet per month, ``Jan``..``Dec``, columns
     ``Delivery Date, Hour Ending, Repeated Hour Flag, Settlement Point, Settlement Point
     Price``), the same columns as CSV, and the vendor hourly export (``Date and Time, Geo,
-    Day-Ahead Price in US Dollars``; local hour-beginning time stamps).
+    Day-Ahead Price in US Dollars``; local hour-beginning time stamps), and the derived wide
+    hourly CSV of shared/data (via :func:`read_tidy_hourly`).
 
     Returns
     -------
@@ -311,6 +315,8 @@ def read_dam_spp(src, name: str | None = None) -> pd.DataFrame:
         sheets = _each_sheet(name, read_xlsx_sheets(data, name), SPP_LONG, "NP4-180-ER", expected_names=MONTHS)
         df = _parse_spp_long(name, *_stack_sheets(sheets, SPP_LONG))
         return finish("ercot_dam_spp", df, name)
+    if "interval_start_utc" in (sniff_header(data, 1) or [[]])[0]:
+        return read_tidy_hourly(data, name, series="ercot_dam_spp")
     df = read_csv_text(name, data)
     if "Geo" in df.columns:
         out = _parse_vendor(name, df, "Day-Ahead Price in US Dollars", 60)
@@ -333,6 +339,8 @@ def read_rtm_spp(src, name: str | None = None) -> pd.DataFrame:
         sheets = _each_sheet(name, read_xlsx_sheets(data, name), RTM_LONG, "NP6-785-ER")
         df = _parse_rtm_long(name, *_stack_sheets(sheets, RTM_LONG))
         return finish("ercot_rtm_spp", df, name)
+    if "interval_start_utc" in (sniff_header(data, 1) or [[]])[0]:
+        return read_tidy_hourly(data, name, series="ercot_rtm_spp")
     df = read_csv_text(name, data)
     if "Geo" in df.columns:
         col = next((c for c in df.columns if c.startswith("Real-Time Price")), "Real-Time Pricee in US Dollars")

@@ -64,7 +64,8 @@ _CHARTS = {"btc_difficulty": "difficulty", "btc_hashrate": "hash-rate", "btc_min
 FETCHABLE = tuple(_DEFAULT_REPORT) + tuple(_CHARTS)
 
 _OFFLINE_HINT = ("no network? Import files you already have with `gridminer data import PATH...` "
-                 "(Python: gridminer.data.import_paths), e.g. a folder of ERCOT/blockchain.com downloads")
+                 "(Python: gridminer.data.import_paths), e.g. a folder of ERCOT/blockchain.com downloads, "
+                 "or run the case study on a folder with `gridminer reproduce --data DIR`")
 
 
 class FetchError(RuntimeError):
