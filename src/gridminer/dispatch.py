@@ -179,6 +179,17 @@ def _order(bound, sign, perm, key, iwork):  # pragma: no cover - compiled
         nc += a != key[i]
     if nc == 0:
         return
+    if m <= 32:  # small fleet: insertion sort of the previous order (nearly sorted)
+        for i in range(m):
+            key[i] = sign * bound[i]
+        for j in range(1, m):
+            p = perm[j]
+            q = j - 1
+            while q >= 0 and _before(key, p, perm[q]):
+                perm[q + 1] = perm[q]
+                q -= 1
+            perm[q + 1] = p
+        return
     first = chg[0]
     if key[first] != key[first] or 2 * nc > m:  # no order yet (NaN keys), or most changed
         neg = np.empty(m)
