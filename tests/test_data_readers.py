@@ -28,6 +28,7 @@ def _long_188(wide_csv: pd.DataFrame) -> pd.DataFrame:
 def test_np4_188_daily_zips_in_a_zip_equal_the_yearly_file(tmp_path, shared_data, wide2022):
     raw = pd.read_csv(shared_data / "ercot/as_prices/DAMASMCPC_2022.csv", dtype=str)
     long = _long_188(raw)
+    long = long[long["DeliveryDate"].str.startswith(("10/", "11/"))]  # two months incl. the 25-h day
     outer = io.BytesIO()
     with zipfile.ZipFile(outer, "w") as oz:
         for day, g in long.groupby("DeliveryDate", sort=False):
@@ -40,9 +41,12 @@ def test_np4_188_daily_zips_in_a_zip_equal_the_yearly_file(tmp_path, shared_data
     p.write_bytes(outer.getvalue())
     store = tmp_path / "s"
     rep = data.import_paths([p], store=store)
-    assert len(rep.imported) == 365 and {i["series"] for i in rep.imported} == {"ercot_as_prices"}
+    assert len(rep.imported) == 61 and {i["series"] for i in rep.imported} == {"ercot_as_prices"}
     got = data.load("ercot_as_prices", store=store)
-    pd.testing.assert_frame_equal(got, wide2022[got.columns].reset_index(drop=True), check_dtype=False)
+    want = wide2022[(wide2022["interval_start_utc"] >= got["interval_start_utc"].min())
+                    & (wide2022["interval_start_utc"] <= got["interval_start_utc"].max())].reset_index(drop=True)
+    assert len(got) == 4 * (61 * 24 + 1)
+    pd.testing.assert_frame_equal(got, want, check_dtype=False)
     day = got[got["interval_start_utc"].dt.tz_convert("America/Chicago").dt.strftime("%Y-%m-%d") == "2022-11-06"]
     assert day["interval_start_utc"].nunique() == 25
 

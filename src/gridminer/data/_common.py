@@ -162,19 +162,24 @@ def to_float(name: str, values, field: str, where: Where, *, allow_empty: bool =
         out = s.to_numpy(dtype=float)
         bad_empty = np.isnan(out)
     else:
-        text = s.astype(str).str.strip()
-        # thousands separators as some exports write them ("1,234.5" quoted)
-        text = text.str.replace(",", "", regex=False)
-        empty = (text == "") | text.isin(["nan", "NaN", "None"]) | s.isna().to_numpy()
-        out = pd.to_numeric(text.where(~empty, None), errors="coerce").to_numpy(dtype=float)
-        bad = np.isnan(out) & ~np.asarray(empty)
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            raise DataFormatError(
-                name, f"field {field!r}: expected a number, got {s.iloc[i]!r} ({int(bad.sum())} such value(s))",
-                row=where(i),
-            )
-        bad_empty = np.asarray(empty)
+        out = np.array(pd.to_numeric(s, errors="coerce"), dtype=float)  # a writable copy
+        nan = np.flatnonzero(np.isnan(out))
+        bad_empty = np.zeros(len(out), dtype=bool)
+        if len(nan):
+            orig = s.iloc[nan]
+            text = orig.astype(str).str.strip()
+            empty = (text == "") | text.isin(["nan", "NaN", "None", "<NA>"]) | orig.isna().to_numpy()
+            # thousands separators as some exports write them ("1,234.5" quoted)
+            retry = pd.to_numeric(text.str.replace(",", "", regex=False).where(~empty, None), errors="coerce").to_numpy(dtype=float)
+            out[nan] = retry
+            bad = np.isnan(retry) & ~np.asarray(empty)
+            if bad.any():
+                k = int(np.flatnonzero(bad)[0])
+                raise DataFormatError(
+                    name, f"field {field!r}: expected a number, got {orig.iloc[k]!r} ({int(bad.sum())} such value(s))",
+                    row=where(int(nan[k])),
+                )
+            bad_empty[nan] = np.asarray(empty)
     if not allow_empty and bad_empty.any():
         i = int(np.flatnonzero(bad_empty)[0])
         raise DataFormatError(name, f"field {field!r}: empty value where a number is required", row=where(i))

@@ -72,14 +72,25 @@ XLSX_MAGIC = b"PK\x03\x04"
 
 # ----------------------------------------------------------------------------- XLSX
 def _frame(rows: list) -> pd.DataFrame:
-    """First row = header; cells kept as read (str / float / datetime)."""
+    """First row = header; cells kept as read (str / float / datetime); blank rows dropped."""
     if not rows:
         return pd.DataFrame()
     header = [str(c).strip() for c in rows[0]]
-    body = [r for r in rows[1:] if any(c not in ("", None) for c in r)]
     width = len(header)
-    cols = list(zip(*[(list(r) + [""] * width)[:width] for r in body])) if body else [[] for _ in header]
-    return pd.DataFrame({h: np.asarray(c, dtype=object) for h, c in zip(header, cols)}, columns=header)
+    body = rows[1:]
+    if any(len(r) != width for r in body):  # ragged (not from calamine's rectangles): pad
+        body = [(list(r) + [""] * width)[:width] for r in body]
+    if not body:
+        return pd.DataFrame({h: np.array([], dtype=object) for h in header}, columns=header)
+    a = np.empty((len(body), width), dtype=object)
+    a[:] = body
+    blank = np.ones(len(body), dtype=bool)
+    for j in range(width):
+        col = a[:, j]
+        blank &= (col == "") | pd.isna(col)
+    if blank.any():
+        a = a[~blank]
+    return pd.DataFrame({h: a[:, j] for j, h in enumerate(header)}, columns=header)
 
 
 def read_xlsx_sheets(src, name: str | None = None) -> dict[str, pd.DataFrame]:
