@@ -138,12 +138,15 @@ def main(argv=None) -> int:
             cmd = [sys.executable, "-c", "from gridminer.cli import main; main()", "reproduce", "--data", str(args.data), "--store", f"{tmp}/store",
                    "--out", f"{tmp}/out", "--quiet"]
             env = dict(os.environ)
-            t0 = time.perf_counter()
-            subprocess.run(cmd, check=True, env=env, capture_output=True)
-            t_cold = time.perf_counter() - t0
-            t0 = time.perf_counter()
-            subprocess.run(cmd, check=True, env=env, capture_output=True)
-            t_warm = time.perf_counter() - t0
+            def once():
+                t0 = time.perf_counter()
+                p = subprocess.run(cmd, env=env, capture_output=True, text=True)
+                if p.returncode:
+                    raise SystemExit(f"gridminer reproduce failed ({p.returncode}):\n{p.stderr[-3000:]}")
+                return time.perf_counter() - t0
+
+            t_cold = once()
+            t_warm = once()
         rows.append(("gridminer reproduce --data (fresh store)", "end to end", t_cold, "goal", 60.0, "incl. import"))
         rows.append(("gridminer reproduce --data (store filled)", "end to end", t_warm, "goal", 60.0, "files unchanged"))
 

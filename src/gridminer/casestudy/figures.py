@@ -16,6 +16,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 
+import matplotlib.dates as mdates
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
@@ -58,9 +59,34 @@ STYLE = {
 _PALETTE = ["#1f5fa8", "#e07b24", "#2e8b57", "#8e44ad", "#b22222", "#7f7f7f"]
 
 
-def _stamp(fig, note: str, synthetic: bool) -> None:
-    if note:
-        fig.text(0.01, 0.005, "\n".join(textwrap.wrap(note, 150)), fontsize=6, color="#555555", va="bottom", ha="left")
+def _styled(fn):
+    """Run a figure function inside the publication style (so every text object gets it)."""
+    import functools
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        with plt.rc_context(STYLE):
+            return fn(*args, **kwargs)
+
+    return wrapper
+
+
+def _t(text: str) -> str:
+    """Escape "$" so dollar amounts are not read as mathtext."""
+    return str(text).replace("$", r"\$")
+
+
+def _naive_local(index: pd.DatetimeIndex) -> pd.DatetimeIndex:
+    return index.tz_localize(None) if getattr(index, "tz", None) is not None else index
+
+
+def _stamp(fig, note: str, synthetic: bool, top: float = 1.0) -> None:
+    """Lay the figure out above its assumption note, and add the SYNTHETIC watermark."""
+    lines = textwrap.wrap(note, 150) if note else []
+    bottom = (len(lines) * 7.5 + 6) / (72.0 * fig.get_figheight()) if lines else 0.0
+    fig.tight_layout(rect=(0, bottom, 1, top))
+    if lines:
+        fig.text(0.01, 0.005, _t("\n".join(lines)), fontsize=6, color="#555555", va="bottom", ha="left")
     if synthetic:
         fig.text(0.5, 0.5, "SYNTHETIC DATA", fontsize=34, color="#cc0000", alpha=0.18, ha="center", va="center",
                  rotation=20, weight="bold", zorder=100)
@@ -93,17 +119,19 @@ def save(fig, outdir: str | Path, name: str) -> dict[str, str]:
     return paths
 
 
+@_styled
 def missing_figure(title: str, message: str, *, note: str = "", synthetic: bool = False):
     """A placeholder figure that states which series/span is missing."""
     fig, ax = _figure(7.0, 2.2)
     ax.axis("off")
-    ax.set_title(title)
-    ax.text(0.5, 0.5, "\n".join(textwrap.wrap(message, 90)), ha="center", va="center", fontsize=9, color="#b22222",
+    ax.set_title(_t(title))
+    ax.text(0.5, 0.5, _t("\n".join(textwrap.wrap(message, 90))), ha="center", va="center", fontsize=9, color="#b22222",
             transform=ax.transAxes)
     _stamp(fig, note, synthetic)
     return fig
 
 
+@_styled
 def capacity_deployed(by_hour: pd.DataFrame, *, measured: bool, note: str = "", synthetic: bool = False):
     """Fig. capacity_deployed: hourly average procured capacity and deployed power (Reg-Up negative).
 
@@ -131,6 +159,8 @@ def capacity_deployed(by_hour: pd.DataFrame, *, measured: bool, note: str = "", 
         ax.set_ylabel("% of capacity (Reg-Up negative)")
         ax.set_title("Deployment rate by hour of day: ASSUMED (no procured/deployed data in the store)")
     ax.axhline(0, color="k", lw=0.6)
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(lo, hi + 0.35 * (hi - lo))  # room for the legend
     ax.set_xlabel("Hour of day h (Central time, hour beginning)")
     ax.set_xticks(range(0, 24, 2))
     ax.legend(ncols=2, loc="best")
@@ -138,6 +168,7 @@ def capacity_deployed(by_hour: pd.DataFrame, *, measured: bool, note: str = "", 
     return fig
 
 
+@_styled
 def reg_prices(prices: pd.DataFrame, exceedance: pd.DataFrame, *, note: str = "", synthetic: bool = False):
     """Fig. reg_prices: timeline of Reg-Up/Down prices (top), P(price > x) (bottom).
 
@@ -149,14 +180,14 @@ def reg_prices(prices: pd.DataFrame, exceedance: pd.DataFrame, *, note: str = ""
         Index thresholds [$/MW]; columns ``REGUP``, ``REGDN`` (shares in [0, 1]).
     """
     fig, (a1, a2) = _figure(7.0, 5.6, 2, 1, gridspec_kw={"height_ratios": [1.2, 1]})
-    day = prices.index.floor("D") if prices.index.tz is None else prices.index.tz_localize(None).floor("D")
+    day = _naive_local(prices.index).floor("D")
     daily = prices.groupby(day)[["regup_usd_per_mw", "regdn_usd_per_mw"]].agg(["max", "mean"])
     for col, key, label in (("regup_usd_per_mw", "regup", "Reg-Up"), ("regdn_usd_per_mw", "regdn", "Reg-Down")):
         a1.plot(daily.index, daily[(col, "max")].clip(lower=0.01), lw=0.5, color=COLORS[key], alpha=0.55,
                 label=f"{label}, daily maximum")
         a1.plot(daily.index, daily[(col, "mean")].clip(lower=0.01), lw=0.8, color=COLORS[key], label=f"{label}, daily mean")
     a1.set_yscale("log")
-    a1.set_ylabel("Price for capacity [$/MW]")
+    a1.set_ylabel(_t("Price for capacity [$/MW]"))
     a1.set_title("Historical DAM clearing prices for Reg-Up / Reg-Down (hourly prices, daily max and mean)")
     a1.legend(loc="upper left", ncols=2)
     x = exceedance.index.to_numpy(float)
@@ -164,18 +195,18 @@ def reg_prices(prices: pd.DataFrame, exceedance: pd.DataFrame, *, note: str = ""
     a2.plot(x, 100 * exceedance["REGDN"], "-s", ms=3, color=COLORS["regdn"], label="Reg-Down")
     if 100.0 in exceedance.index:
         v = 100 * exceedance.loc[100.0, "REGUP"]
-        a2.annotate(f"Reg-Up > $100/MW: {v:.2f} % of hours", (100, v), xytext=(150, v * 3 + 1), fontsize=7.5,
+        a2.annotate(_t(f"Reg-Up > $100/MW: {v:.2f} % of hours"), (100, v), xytext=(150, v * 3 + 1), fontsize=7.5,
                     arrowprops={"arrowstyle": "->", "lw": 0.6})
     a2.set_xscale("log")
     a2.set_yscale("log")
-    a2.set_xlabel("Threshold x [$/MW]")
+    a2.set_xlabel(_t("Threshold x [$/MW]"))
     a2.set_ylabel("P(price > x) [% of hours]")
     a2.legend()
-    fig.tight_layout(rect=(0, 0.04, 1, 1))
     _stamp(fig, note, synthetic)
     return fig
 
 
+@_styled
 def profit_margin_example(example: pd.DataFrame, *, note: str = "", synthetic: bool = False):
     """Fig. profit_margin_example: Reg-Up price vs expected loss of mining profit, hour by hour.
 
@@ -186,21 +217,22 @@ def profit_margin_example(example: pd.DataFrame, *, note: str = "", synthetic: b
         (the non-price term of Eq. w_up with the sign flipped).
     """
     fig, ax = _figure(7.0, 3.2)
-    t = example.index
+    t = _naive_local(example.index)
     p = example["regup_usd_per_mw"].to_numpy()
     loss = example["expected_loss_usd_per_mw"].to_numpy()
     ax.step(t, p, where="post", color=COLORS["regup"], lw=1.1, label="Reg-Up price for capacity")
     ax.step(t, loss, where="post", color=COLORS["loss"], lw=1.1, ls="--", label="Expected loss of mining profit")
     ax.fill_between(t, loss, p, where=p > loss, step="post", color=COLORS["regup"], alpha=0.2, label="Profitable to offer Reg-Up")
-    ax.set_ylabel("$/MW per hour")
+    ax.set_ylabel(_t("$/MW per hour"))
     ax.set_title("Potential profit from Reg-Up even at low prices")
+    ax.set_xlabel("Central time")
+    ax.xaxis.set_major_formatter(mdates.DateFormatter("%b %d"))
     ax.legend(loc="upper left")
-    fig.autofmt_xdate()
-    fig.tight_layout(rect=(0, 0.05, 1, 1))
     _stamp(fig, note, synthetic)
     return fig
 
 
+@_styled
 def max_reward(groups: dict[str, np.ndarray], *, note: str = "", synthetic: bool = False):
     """Fig. max_reward: distribution of the positive potential profit R*/C per hour, log-scale x.
 
@@ -220,17 +252,17 @@ def max_reward(groups: dict[str, np.ndarray], *, note: str = "", synthetic: bool
         if p.size == 0:
             continue
         ax.hist(p, bins=bins, histtype="stepfilled", alpha=0.45, color=_PALETTE[i % len(_PALETTE)],
-                label=f"{label}: {p.size / v.size:.1%} of hours > 0, mean ${p.mean():,.0f}/MW, median ${np.median(p):,.1f}/MW")
+                label=_t(f"{label}: {p.size / v.size:.1%} of hours > 0, mean ${p.mean():,.0f}/MW, median ${np.median(p):,.1f}/MW"))
     ax.set_xscale("log")
-    ax.set_xlabel("Potential profit R*/C [$/MW per hour] (log scale)")
+    ax.set_xlabel(_t("Potential profit R*/C [$/MW per hour] (log scale)"))
     ax.set_ylabel("Hours")
     ax.set_title("Potential profit under the proposed strategy (Eq. max_reward)")
     ax.legend(loc="upper right")
-    fig.tight_layout(rect=(0, 0.06, 1, 1))
     _stamp(fig, note, synthetic)
     return fig
 
 
+@_styled
 def choices_btc_scenarios(grids: dict[str, pd.DataFrame], btc_monthly: pd.Series | None = None, *, note: str = "",
                           synthetic: bool = False):
     """Fig. choices_BTC_scenarios: month × hour grid of the optimal choice per BTC scenario.
@@ -252,7 +284,7 @@ def choices_btc_scenarios(grids: dict[str, pd.DataFrame], btc_monthly: pd.Series
     if btc_monthly is not None:
         ax = axes[0]
         ax.plot(np.arange(len(btc_monthly)), btc_monthly.to_numpy() / 1000, color=COLORS["btc"], lw=1.2)
-        ax.set_ylabel("BTC [k$]")
+        ax.set_ylabel(_t("BTC [k$]"))
         ax.set_title("Average Bitcoin price per month")
         k = 1
     for label, grid in grids.items():
@@ -262,7 +294,7 @@ def choices_btc_scenarios(grids: dict[str, pd.DataFrame], btc_monthly: pd.Series
         ax.imshow(z, aspect="auto", origin="lower", cmap=cmap, vmin=0, vmax=3, interpolation="nearest",
                   extent=(-0.5, len(months) - 0.5, -0.5, 23.5))
         shares = {c: float((grid.to_numpy() == c).mean()) for c in (0, 1, 2)}
-        ax.set_title(f"{label}: Reg-Up {shares[1]:.0%}, Reg-Down {shares[2]:.0%}, neither {shares[0]:.0%} of month-hours")
+        ax.set_title(_t(f"{label}: Reg-Up {shares[1]:.0%}, Reg-Down {shares[2]:.0%}, neither {shares[0]:.0%} of month-hours"))
         ax.set_ylabel("Hour of day")
         ax.set_yticks([0, 6, 12, 18, 23])
         ax.grid(False)
@@ -274,11 +306,11 @@ def choices_btc_scenarios(grids: dict[str, pd.DataFrame], btc_monthly: pd.Series
     handles = [Patch(color=COLORS["regup"], label="Reg-Up"), Patch(color=COLORS["regdn"], label="Reg-Down"),
                Patch(color=COLORS["neither"], label="Neither")]
     fig.legend(handles=handles, loc="upper right", ncols=3, bbox_to_anchor=(0.99, 1.0))
-    fig.tight_layout(rect=(0, 0.04, 1, 0.97))
-    _stamp(fig, note, synthetic)
+    _stamp(fig, note, synthetic, top=0.97)
     return fig
 
 
+@_styled
 def profit_per_btc(btc_usd: np.ndarray, curves: dict[str, np.ndarray], *, title: str, note: str = "", synthetic: bool = False):
     """Figs. profit_per_BTC_and_energy / _and_electricity_price: average profit vs BTC price.
 
@@ -291,18 +323,18 @@ def profit_per_btc(btc_usd: np.ndarray, curves: dict[str, np.ndarray], *, title:
     """
     fig, ax = _figure(7.0, 3.4)
     for i, (label, y) in enumerate(curves.items()):
-        ax.plot(np.asarray(btc_usd) / 1000, y, "-o", ms=2.5, color=_PALETTE[i % len(_PALETTE)], label=label)
-    ax.set_xlabel("Bitcoin price [k$/BTC]")
-    ax.set_ylabel("Average profit [$/MW per hour]")
-    ax.set_title(title)
+        ax.plot(np.asarray(btc_usd) / 1000, y, "-o", ms=2.5, color=_PALETTE[i % len(_PALETTE)], label=_t(label))
+    ax.set_xlabel(_t("Bitcoin price [k$/BTC]"))
+    ax.set_ylabel(_t("Average profit [$/MW per hour]"))
+    ax.set_title(_t(title))
     sec = ax.secondary_yaxis("right", functions=(lambda v: v * 8760 * 10 / 1e6, lambda v: v * 1e6 / 8760 / 10))
-    sec.set_ylabel("$M/yr for 10 MW")
+    sec.set_ylabel(_t("$M/yr for 10 MW"))
     ax.legend()
-    fig.tight_layout(rect=(0, 0.05, 1, 1))
     _stamp(fig, note, synthetic)
     return fig
 
 
+@_styled
 def strategy_comparison(per_year: pd.DataFrame, labels: dict[str, str], *, note: str = "", synthetic: bool = False):
     """New figure: annual profit per MW of each strategy (relative to never participating).
 
@@ -323,26 +355,24 @@ def strategy_comparison(per_year: pd.DataFrame, labels: dict[str, str], *, note:
     ax.set_xticks(np.arange(len(years)))
     ax.set_xticklabels([str(y) for y in years])
     ax.set_yscale("symlog", linthresh=10)
-    ax.set_ylabel("Profit vs. no participation [k$/MW-yr] (symlog)")
+    ax.set_ylabel(_t("Profit vs. no participation [k$/MW-yr] (symlog)"))
     ax.set_title("Backtest of participation strategies on realised prices")
     ax.axhline(0, color="k", lw=0.6)
     ax.legend(ncols=2, fontsize=7)
-    fig.tight_layout(rect=(0, 0.05, 1, 1))
     _stamp(fig, note, synthetic)
     return fig
 
 
+@_styled
 def cumulative_profit(cum: pd.DataFrame, labels: dict[str, str], *, note: str = "", synthetic: bool = False):
     """New figure: cumulative profit per MW of each strategy [$/MW]."""
     fig, ax = _figure(7.0, 3.4)
-    day = cum.index.tz_localize(None).floor("D") if cum.index.tz is not None else cum.index.floor("D")
+    day = _naive_local(cum.index).floor("D")
     cum = cum.groupby(day).last()  # end-of-day values: the curve is drawn daily
     for i, s in enumerate(cum.columns):
         ax.plot(cum.index, cum[s].to_numpy() / 1000, lw=1.1, color=_PALETTE[i % len(_PALETTE)], label=labels.get(s, s))
-    ax.set_ylabel("Cumulative profit [k$/MW]")
+    ax.set_ylabel(_t("Cumulative profit [k$/MW]"))
     ax.set_title("Cumulative profit relative to no participation")
     ax.legend(fontsize=7)
-    fig.autofmt_xdate()
-    fig.tight_layout(rect=(0, 0.05, 1, 1))
     _stamp(fig, note, synthetic)
     return fig
