@@ -176,3 +176,9 @@ def test_offline_fails_fast_with_import_hint(tmp_path):
 def test_unfetchable_series_message(tmp_path):
     with pytest.raises(ValueError, match="ercot_regulation_deployed.*cannot be fetched.*gridminer data import"):
         data.fetch("ercot_regulation_deployed", "2023-01-01", "2023-02-01", store=tmp_path)
+
+
+def test_offline_switch(tmp_path, monkeypatch):
+    monkeypatch.setenv("GRIDMINER_OFFLINE", "1")
+    with pytest.raises(FetchError, match="GRIDMINER_OFFLINE is set"):
+        data.fetch("btc_price", "2023-01-01", "2023-02-01", store=tmp_path / "s")

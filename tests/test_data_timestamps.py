@@ -97,3 +97,22 @@ def test_vectorised_year_matches_hourly_utc_grid():
     flags = np.where(dup, "Y", "N")
     s, _ = ercot_interval_utc(date, he, flags)
     assert len(s) == 8760 and (s == utc).all()
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.integers(min_value=0, max_value=24 * 366 * 12), min_size=1, max_size=200, unique=True))
+def test_any_set_of_utc_hours_round_trips(offsets):
+    """UTC hours -> ERCOT (date, HE, flag) as ERCOT labels them -> back, for 2019-2030."""
+    utc = pd.DatetimeIndex(pd.Timestamp("2019-01-01T06:00Z") + pd.to_timedelta(sorted(offsets), unit="h"))
+    loc = utc.tz_convert("America/Chicago")
+    date = loc.strftime("%m/%d/%Y")
+    he = (loc.hour + 1).astype(str).str.zfill(2) + ":00"
+    # Y marks the second occurrence of a wall-clock hour: the UTC hour before it shows the same wall time
+    prev = (utc - pd.Timedelta(hours=1)).tz_convert("America/Chicago")
+    flag = np.where(prev.strftime("%Y-%m-%d %H") == loc.strftime("%Y-%m-%d %H"), "Y", "N")
+    s, e = ercot_interval_utc(date, he, flag)
+    assert (s == utc).all() and (e - s == pd.Timedelta(hours=1)).all()

@@ -38,6 +38,8 @@ import re
 import socket
 import time
 import urllib.parse
+from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import TimeoutError as FutureTimeout
 from pathlib import Path
 
 import pandas as pd
@@ -85,17 +87,26 @@ def _httpx():
 
 
 def _check_reachable(url: str, connect_timeout: float) -> None:
-    """Fail fast (DNS/connect) before any retry loop, with the offline hint."""
+    """Fail fast (offline switch, DNS) before any retry loop, with the offline hint.
+
+    The name lookup runs in a worker thread bounded by ``connect_timeout``, because
+    ``getaddrinfo`` itself can wait for an unreachable resolver far longer.
+    """
+    if os.environ.get("GRIDMINER_OFFLINE", "") not in ("", "0"):
+        raise FetchError(f"GRIDMINER_OFFLINE is set: not downloading from {url}; {_OFFLINE_HINT}")
     u = urllib.parse.urlsplit(url)
     host, port = u.hostname, u.port or (443 if u.scheme == "https" else 80)
-    old = socket.getdefaulttimeout()
-    socket.setdefaulttimeout(connect_timeout)
+    if not host:
+        raise ValueError(f"base URL {url!r} has no host name")
+    pool = ThreadPoolExecutor(max_workers=1)
     try:
-        socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+        pool.submit(socket.getaddrinfo, host, port, type=socket.SOCK_STREAM).result(timeout=connect_timeout)
+    except FutureTimeout as exc:
+        raise FetchError(f"cannot reach {host}: name lookup timed out after {connect_timeout:g} s; {_OFFLINE_HINT}") from exc
     except OSError as exc:
         raise FetchError(f"cannot reach {host}: name lookup failed ({exc}); {_OFFLINE_HINT}") from exc
     finally:
-        socket.setdefaulttimeout(old)
+        pool.shutdown(wait=False)
 
 
 def _sha256(path: Path) -> str:
