@@ -40,3 +40,20 @@ def test_fetch_offline_exit_2_with_hint(tmp_path):
                             "--store", str(tmp_path / "s"), "--blockchain-url", "http://nonexistent.invalid"])
     assert r.exit_code == 2
     assert "gridminer data import" in " ".join(r.output.split())
+
+
+def test_status_of_empty_store_says_how_to_fill_it(tmp_path):
+    r = runner.invoke(app, ["data", "status", "--store", str(tmp_path / "nothing")])
+    assert r.exit_code == 0 and "is empty" in r.output and "gridminer data import" in " ".join(r.output.split())
+    assert not (tmp_path / "nothing").exists()  # looking does not create a store
+
+
+def test_status_lists_gaps(tmp_path, shared_data):
+    lines = (shared_data / "bitcoin/btc_difficulty_daily_2020_2025.csv").read_text().splitlines(keepends=True)
+    p = tmp_path / "d.csv"
+    p.write_text("".join(lines[:100] + lines[103:]))  # drops 2020-07-19, -20, -21
+    store = tmp_path / "s"
+    assert runner.invoke(app, ["data", "import", str(p), "--store", str(store)]).exit_code == 0
+    r = runner.invoke(app, ["data", "status", "--store", str(store)])
+    out = " ".join(r.output.split())
+    assert r.exit_code == 0 and "gap btc_difficulty: 2020-07-19 00:00 .. 2020-07-22 00:00 (3 missing, not filled)" in out

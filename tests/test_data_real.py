@@ -150,3 +150,17 @@ def test_missing_series_error_says_how_to_import(real_store):
         data.load("ercot_regulation_deployed", store=real_store)
     with pytest.raises(ValueError, match="unknown 'prices'"):
         data.load("prices", store=real_store)
+
+
+def test_difficulty_hourly_steps_at_estimated_retarget(real_store):
+    h = data.btc_difficulty_hourly("2023-01-15", "2023-01-16", store=real_store)
+    dd = data.btc_difficulty_daily("2023-01-15", "2023-01-16", store=real_store).iloc[0]
+    n_before = int(round(dd["fraction_before_retarget"] * 24))
+    assert (h["difficulty"].iloc[:n_before] == dd["difficulty_start"]).all()
+    assert (h["difficulty"].iloc[n_before:] == dd["difficulty_end"]).all() and h["retarget_day"].all()
+    # the hourly mean reproduces the published daily blend to within one hour's share
+    assert abs(h["difficulty"].mean() - dd["difficulty"]) < (dd["difficulty_end"] - dd["difficulty_start"]) / 24
+    later = data.btc_difficulty_hourly("2024-08-30", "2024-09-01", store=real_store)
+    assert later["difficulty"].notna().all()  # covered by the 2020-2025 file
+    gone = data.btc_difficulty_hourly("2025-04-08", "2025-04-10", store=real_store)
+    assert gone["difficulty"].iloc[24:].isna().all()  # past the last day: NaN, not extrapolated

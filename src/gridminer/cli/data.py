@@ -69,6 +69,10 @@ def status_cmd(
     if as_json:
         print_json(st)
         return
+    if not st["series"]:
+        console.print(f"the store at {st['store']} is empty: import files with `gridminer data import PATH...` "
+                      "or download with `gridminer data fetch`", highlight=False)
+        return
     t = Table(title=f"store {st['store']}")
     for c in ("series", "id", "first interval (UTC)", "last interval (UTC)", "rows", "missing", "dup", "files"):
         t.add_column(c, justify="right" if c in ("rows", "missing", "dup", "files") else "left")

@@ -7,7 +7,7 @@ Python API (the CLI ``gridminer data ...`` mirrors it):
 - :func:`status` - per series first/last interval, rows, missing intervals, sources;
 - :func:`fetch` - download from the publishers and import (needs the ``fetch`` extra);
 - derived series: :func:`btc_price_hourly`, :func:`btc_difficulty_daily`,
-  :func:`block_subsidy_hourly`.
+  :func:`btc_difficulty_hourly`, :func:`block_subsidy_hourly`.
 
 Series and columns (all time stamps tz-aware UTC, ``datetime64[ns, UTC]``):
 
@@ -51,6 +51,7 @@ __all__ = [
     "store_path",
     "btc_price_hourly",
     "btc_difficulty_daily",
+    "btc_difficulty_hourly",
     "block_subsidy_hourly",
 ]
 
@@ -406,6 +407,31 @@ def btc_difficulty_daily(start=None, end=None, store=None, *, rtol: float = 1e-9
     if t1 is not None:
         out = out[out["date"] < t1]
     return out.reset_index(drop=True)
+
+
+def btc_difficulty_hourly(start, end, store=None) -> pd.DataFrame:
+    """Difficulty in force in each UTC hour [-], stepping at the estimated retarget time.
+
+    On an ordinary day every hour gets the day's value. On a retarget (blend) day found by
+    :func:`btc_difficulty_daily`, the retarget is placed at ``fraction_before_retarget x 24 h``
+    into the day: hours whose midpoint falls before it get ``difficulty_start``, later hours
+    ``difficulty_end``. Days without data give NaN (not filled).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``interval_start_utc``, ``interval_end_utc``, ``difficulty``, ``retarget_day`` (bool).
+    """
+    hours = _hours(start, end)
+    days = hours.floor("D")
+    d = btc_difficulty_daily(days.min(), days.max() + pd.Timedelta(days=1), store=store).set_index("date")
+    d = d.reindex(days)
+    frac = ((hours - days) / pd.Timedelta(hours=24)).to_numpy(dtype=float) + 0.5 / 24
+    rt = d["retarget"].eq(True).to_numpy(dtype=bool)  # NaN (no data that day) -> False
+    before = frac < d["fraction_before_retarget"].to_numpy(dtype=float)
+    diff = np.where(rt, np.where(before, d["difficulty_start"], d["difficulty_end"]), d["difficulty"])
+    return pd.DataFrame({"interval_start_utc": hours, "interval_end_utc": hours + pd.Timedelta(hours=1),
+                         "difficulty": diff.astype(float), "retarget_day": rt})
 
 
 def block_subsidy_hourly(start, end) -> pd.DataFrame:
