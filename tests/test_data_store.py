@@ -144,3 +144,30 @@ def test_duckdb_views_over_the_store(tmp_path, f2025):
     assert got == {p: 2447 for p in ("REGUP", "REGDN", "RRS", "NSPIN", "ECRS")}
     mean = con.sql("SELECT avg(price_usd_per_mw) FROM ercot_as_prices WHERE product = 'REGUP'").fetchall()[0][0]
     assert round(mean, 2) == 2.57  # PROVENANCE: 2025 (partial) REGUP mean
+
+
+def test_failure_while_writing_leaves_store_unchanged(tmp_path, f2025, shared_data, monkeypatch):
+    import pyarrow.parquet as pq
+
+    s = tmp_path / "s"
+    data.import_paths([f2025], store=s)
+    cur = (s / "CURRENT").read_text()
+    real = pq.write_table
+    calls = []
+
+    def failing(table, where, **kw):
+        calls.append(where)
+        if len(calls) == 2:
+            raise OSError("disk full (simulated)")
+        return real(table, where, **kw)
+
+    monkeypatch.setattr(pq, "write_table", failing)
+    files = [shared_data / "bitcoin/btc_usd_daily_yahoo_2017_2025.csv", shared_data / "bitcoin/btc_difficulty_daily_2020_2025.csv"]
+    with pytest.raises(OSError, match="disk full"):
+        data.import_paths(files, store=s)
+    assert (s / "CURRENT").read_text() == cur and Store(s).series_names() == ["ercot_as_prices"]
+    assert [p.name for p in s.glob("snap-*")] == [cur.strip()]  # the half-written snapshot was removed
+    monkeypatch.setattr(pq, "write_table", real)
+    rep = data.import_paths(files, store=s)
+    assert {i["series"] for i in rep.imported} == {"btc_price", "btc_difficulty"}
+    assert sorted(p.name for p in s.glob("snap-*")) == sorted({(s / "CURRENT").read_text().strip(), cur.strip()})

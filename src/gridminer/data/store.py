@@ -49,7 +49,6 @@ from gridminer.data._common import FREQUENCIES, NS_UTC, SCHEMAS, SERIES_KEYS
 __all__ = ["store_path", "Store", "ImportReport", "SeriesChange"]
 
 ENV_VAR = "GRIDMINER_STORE"
-_KEEP_SNAPSHOTS = 2
 
 
 def store_path(store=None) -> Path:
@@ -188,15 +187,15 @@ class Store:
         self.root.mkdir(parents=True, exist_ok=True)
         return FileLock(str(self.root / ".lock"), timeout=timeout)
 
-    def _cleanup(self, keep: Path | None) -> None:
-        """Remove half-written snapshot folders and all but the newest complete snapshots."""
-        snaps = sorted(p for p in self.root.glob("snap-*") if p.is_dir())
-        for p in snaps:
-            if ".tmp" in p.name:
+    def _cleanup(self, keep: tuple) -> None:
+        """Remove every snapshot folder but ``keep`` (the new one and the one it replaced).
+
+        The replaced snapshot stays so that a reader that resolved ``CURRENT`` just before the
+        swap can finish; half-written folders of killed imports go.
+        """
+        for p in self.root.glob("snap-*"):
+            if p.is_dir() and p not in keep:
                 shutil.rmtree(p, ignore_errors=True)
-        done = [p for p in snaps if ".tmp" not in p.name and p != keep]
-        for p in done[: max(0, len(done) - (_KEEP_SNAPSHOTS - 1))]:
-            shutil.rmtree(p, ignore_errors=True)
 
     def commit(self, tables: dict[str, pd.DataFrame], manifest: dict) -> Path:
         """Write a new snapshot with ``tables`` replacing those series; swap it in atomically.
@@ -210,29 +209,37 @@ class Store:
         seq = int(manifest.get("snapshot", 0)) + 1
         manifest = {**manifest, "snapshot": seq}
         final = self.root / f"snap-{seq:06d}"
-        if final.exists():  # left by an import killed after its swap was undone (cannot happen) or manual copy
+        if final.exists():  # left by an import killed between publishing its folder and swapping CURRENT
             final = self.root / f"snap-{seq:06d}-{uuid.uuid4().hex[:6]}"
         tmp = self.root / f"{final.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:6]}"
         tmp.mkdir(parents=True)
-        if old is not None:
-            for p in old.glob("*.parquet"):
-                if p.stem not in tables:
-                    try:
-                        os.link(p, tmp / p.name)
-                    except OSError:
-                        shutil.copy2(p, tmp / p.name)
-        for series, df in tables.items():
-            pq.write_table(pa.Table.from_pandas(df, preserve_index=False), tmp / f"{series}.parquet", compression="snappy",
-                           row_group_size=16_384)
-        (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1))
-        _pause_hook()
-        os.replace(tmp, final)
+        try:
+            if old is not None:
+                for p in old.glob("*.parquet"):
+                    if p.stem not in tables:
+                        try:
+                            os.link(p, tmp / p.name)
+                        except OSError:
+                            shutil.copy2(p, tmp / p.name)
+            for series, df in tables.items():
+                pq.write_table(pa.Table.from_pandas(df, preserve_index=False), tmp / f"{series}.parquet", compression="snappy",
+                               row_group_size=16_384)
+            (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1))
+            for p in tmp.iterdir():  # durable before published (a power cut must not leave CURRENT -> partial files)
+                if p.name == "manifest.json" or p.stem in tables:
+                    with open(p, "rb") as fh:
+                        os.fsync(fh.fileno())
+            _pause_hook()
+            os.replace(tmp, final)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)  # nothing was published; leave no debris
+            raise
         cur_tmp = self.root / f"CURRENT.tmp-{os.getpid()}"
         cur_tmp.write_text(final.name + "\n")
         with open(cur_tmp, "rb+") as fh:
             os.fsync(fh.fileno())
         os.replace(cur_tmp, self.root / "CURRENT")
-        self._cleanup(keep=final)
+        self._cleanup(keep=(final, old))
         return final
 
 
