@@ -12,8 +12,8 @@ import pytest
 
 pytest.importorskip("httpx")
 
-from gridminer import data  # noqa: E402
-from gridminer.data.fetching import FetchError, download  # noqa: E402
+from gridminer import data
+from gridminer.data.fetching import FetchError, download
 
 
 def _zip(name, payload):

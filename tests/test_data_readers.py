@@ -8,8 +8,7 @@ import pandas as pd
 import pytest
 
 from gridminer import data
-from gridminer.data import DataFormatError
-from gridminer.data import bitcoin, ercot
+from gridminer.data import DataFormatError, bitcoin, ercot
 
 
 @pytest.fixture(scope="module")

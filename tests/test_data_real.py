@@ -155,7 +155,7 @@ def test_missing_series_error_says_how_to_import(real_store):
 def test_difficulty_hourly_steps_at_estimated_retarget(real_store):
     h = data.btc_difficulty_hourly("2023-01-15", "2023-01-16", store=real_store)
     dd = data.btc_difficulty_daily("2023-01-15", "2023-01-16", store=real_store).iloc[0]
-    n_before = int(round(dd["fraction_before_retarget"] * 24))
+    n_before = round(dd["fraction_before_retarget"] * 24)
     assert (h["difficulty"].iloc[:n_before] == dd["difficulty_start"]).all()
     assert (h["difficulty"].iloc[n_before:] == dd["difficulty_end"]).all() and h["retarget_day"].all()
     # the hourly mean reproduces the published daily blend to within one hour's share

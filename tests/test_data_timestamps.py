@@ -99,8 +99,8 @@ def test_vectorised_year_matches_hourly_utc_grid():
     assert len(s) == 8760 and (s == utc).all()
 
 
-from hypothesis import given, settings  # noqa: E402
-from hypothesis import strategies as st  # noqa: E402
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 
 @settings(max_examples=60, deadline=None)

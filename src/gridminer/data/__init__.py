@@ -44,15 +44,15 @@ __all__ = [
     "SERIES",
     "DataFormatError",
     "ImportReport",
+    "block_subsidy_hourly",
+    "btc_difficulty_daily",
+    "btc_difficulty_hourly",
+    "btc_price_hourly",
+    "fetch",
     "import_paths",
     "load",
     "status",
-    "fetch",
     "store_path",
-    "btc_price_hourly",
-    "btc_difficulty_daily",
-    "btc_difficulty_hourly",
-    "block_subsidy_hourly",
 ]
 
 #: Names of the stored series.
@@ -178,7 +178,7 @@ def _store_parsed(s: Store, parsed: list, report: ImportReport) -> None:
         if not todo:
             return
         next_id = int(manifest.get("next_id", 1))
-        now = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+        now = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
         batch = int(manifest.get("batches", 0)) + 1
         by_series: dict[str, list] = {}
         records = list(manifest["imports"])
@@ -187,7 +187,7 @@ def _store_parsed(s: Store, parsed: list, report: ImportReport) -> None:
             tcol = SCHEMAS[series][0]
             rec = {
                 "id": next_id, "source": u.name, "sha256": u.sha256, "bytes": len(u.data), "imported_at": now,
-                "batch": batch, "series": series, "rows": int(len(df)),
+                "batch": batch, "series": series, "rows": len(df),
                 "first": st._iso(df[tcol].min()) if len(df) else None, "last": st._iso(df[tcol].max()) if len(df) else None,
             }
             records.append(rec)
@@ -213,7 +213,13 @@ class _NoBar:
 def _progress(enabled: bool, console=None):
     if not enabled:
         return _NoBar()
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+    )
 
     return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                     console=console, transient=True)
@@ -294,7 +300,7 @@ def status(store=None, *, max_gaps: int = 20) -> dict:
         out["series"][series] = {
             "first": df[tcol].min().isoformat() if len(df) else None,
             "last": df[tcol].max().isoformat() if len(df) else None,
-            "rows": int(len(df)),
+            "rows": len(df),
             "missing_intervals": int(sum(g["missing_intervals"] for g in cov["groups"])),
             "duplicates": int(sum(g["duplicates"] for g in cov["groups"])),
             "groups": cov["groups"],

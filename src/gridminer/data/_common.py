@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-__all__ = ["DataFormatError", "SCHEMAS", "FREQUENCIES", "SERIES_KEYS", "open_source"]
+__all__ = ["FREQUENCIES", "SCHEMAS", "SERIES_KEYS", "DataFormatError", "open_source"]
 
 NS_UTC = "datetime64[ns, UTC]"
 

@@ -27,7 +27,7 @@ from gridminer.data._common import (
     to_float,
 )
 
-__all__ = ["read_btc_price", "read_blockchain_chart", "CHART_COLUMNS"]
+__all__ = ["CHART_COLUMNS", "read_blockchain_chart", "read_btc_price"]
 
 #: blockchain.com column names (both variants seen in shared/data) -> (series, value column).
 CHART_COLUMNS = {

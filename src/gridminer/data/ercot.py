@@ -47,12 +47,12 @@ from gridminer.data._common import (
 from gridminer.data.timestamps import ercot_interval_utc, local_start_to_ercot
 
 __all__ = [
-    "read_dam_as_prices",
-    "read_dam_spp",
-    "read_rtm_spp",
     "read_as_plan",
     "read_as_procured",
+    "read_dam_as_prices",
+    "read_dam_spp",
     "read_regulation_deployed",
+    "read_rtm_spp",
     "read_tidy_hourly",
     "read_xlsx_sheets",
 ]

@@ -46,7 +46,7 @@ import pandas as pd
 
 from gridminer.data._common import DataFormatError
 
-__all__ = ["FetchError", "fetch_series", "download", "DEFAULT_BASE_URLS", "ERCOT_REPORTS", "FETCHABLE"]
+__all__ = ["DEFAULT_BASE_URLS", "ERCOT_REPORTS", "FETCHABLE", "FetchError", "download", "fetch_series"]
 
 DEFAULT_BASE_URLS = {"ercot": "https://www.ercot.com", "blockchain": "https://api.blockchain.info"}
 

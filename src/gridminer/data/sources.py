@@ -22,7 +22,7 @@ import pandas as pd
 from gridminer.data import bitcoin, ercot
 from gridminer.data._common import DataFormatError
 
-__all__ = ["Unit", "iter_units", "detect", "read_unit"]
+__all__ = ["Unit", "detect", "iter_units", "read_unit"]
 
 _MAX_DEPTH = 3
 
