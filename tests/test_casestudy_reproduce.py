@@ -133,5 +133,11 @@ def test_reproduce_from_shared_data_end_to_end(tmp_path, shared_data):
     assert f["fewer_profitable_hours_higher_mean_after_split"]["holds"] is True
     assert f["more_neither_as_btc_rises"]["holds"] is True
     assert f["regup_vs_regdn_separated_by_hour"]["holds"] is True
+    assert f["regup_at_highest_btc_only_under_stress"]["holds"] is True
+    # the paper's "$165/MW average after Feb 2021" is not reproduced; the report must say so plainly
+    m = f["mean_potential_profit_after_split_usd_per_mw"]
+    assert m["holds"] is False
+    assert m["mean_positive_usd_per_mw"]["from 2021-02"] == pytest.approx(769.45, abs=0.01)
+    assert "is <b>NOT reproduced</b>" in text
     assert results["data_span"]["ercot_regulation_deployed"]["available"] is False
     assert "ercot_as_prices" in results["data_span"] and results["data_span"]["btc_price"]["first"].startswith("2017-01-01")

@@ -176,7 +176,9 @@ def potential_profit(hourly: pd.DataFrame, econ: Economics, deployment: Deployme
     Returns
     -------
     dict
-        ``values``: label -> per-hour array [$/MW]; ``stats``: label -> ``hours``,
+        ``values``: label -> per-hour array [$/MW]; labels are "before YYYY-MM", "from YYYY-MM",
+        "from <next month> (without YYYY-MM)" (the split month -- February 2021, Winter Storm
+        Uri -- left out) and "all". ``stats``: label -> ``hours``,
         ``share_positive``, ``mean_usd_per_mw`` (all hours), ``mean_positive_usd_per_mw``,
         ``median_positive_usd_per_mw``.
     """
@@ -184,7 +186,10 @@ def potential_profit(hourly: pd.DataFrame, econ: Economics, deployment: Deployme
     r = np.asarray(participation.max_reward(wu, wd, 1.0), float)
     cut = pd.Timestamp(split).tz_localize("America/Chicago")
     before = hourly.index < cut
-    labels = {f"before {split[:7]}": before, f"from {split[:7]}": ~before, "all": np.ones(len(r), bool)}
+    nxt = (cut + pd.offsets.MonthBegin(1)).strftime("%Y-%m")
+    after_next = hourly.index >= (cut + pd.offsets.MonthBegin(1))
+    labels = {f"before {split[:7]}": before, f"from {split[:7]}": ~before,
+              f"from {nxt} (without {split[:7]})": after_next, "all": np.ones(len(r), bool)}
     values, stats = {}, {}
     for k, m in labels.items():
         v = r[m]

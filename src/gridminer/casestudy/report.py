@@ -41,6 +41,20 @@ def _fmt(v, nd=2, pct=False) -> str:
     return _e(v)
 
 
+def _kv(obj, depth: int = 0) -> str:
+    """Compact HTML of a (nested) dict of numbers and labels."""
+    if isinstance(obj, dict):
+        items = [f"<b>{_e(k)}</b>: {_kv(v, depth + 1)}" for k, v in obj.items()]
+        return ("; ".join(items)) if depth else "<br>".join(items)
+    if isinstance(obj, (list, tuple)):
+        return "[" + ", ".join(_kv(v, depth + 1) for v in obj) + "]"
+    if isinstance(obj, bool) or obj is None:
+        return _fmt(obj)
+    if isinstance(obj, float):
+        return f"{obj:,.4g}" if abs(obj) < 1e4 else f"{obj:,.0f}"
+    return _e(obj)
+
+
 def _holds(h) -> str:
     if h is None:
         return '<span class="na">not testable as a yes/no</span>'
@@ -111,7 +125,7 @@ def render_report(results: dict, config: dict, note: str) -> str:
     parts.append("<h2>The paper's findings, checked</h2><table><tr><th>finding (paper)</th><th>here</th><th>numbers</th></tr>")
     for k, f in r.get("findings", {}).items():
         nums = {kk: vv for kk, vv in f.items() if kk not in ("holds", "paper")}
-        parts.append(f"<tr><td>{_e(f.get('paper'))}</td><td>{_holds(f.get('holds'))}</td><td><code>{_e(nums)}</code></td></tr>")
+        parts.append(f"<tr><td>{_e(f.get('paper'))}</td><td>{_holds(f.get('holds'))}</td><td><small>{_kv(nums)}</small></td></tr>")
     parts.append("</table>")
     # Table I -----------------------------------------------------------------------------
     t1 = r.get("table1") or {}
@@ -162,7 +176,7 @@ def render_report(results: dict, config: dict, note: str) -> str:
                          "<p>Paper: much fewer hours with R* &gt; 0 after Feb 2021 but a greater average; average $165/MW "
                          "after Feb 2021; fixed 150 MWh/BTC, 5 ¢/kWh, historical BTC.</p><p>Here, per hour (realised prices, "
                          "expected deployment):</p><table><tr><th>period</th><th>hours</th><th>R*&gt;0</th><th>mean of R*&gt;0</th>"
-                         f"<th>median of R*&gt;0</th><th>mean over all hours</th></tr>{pp_rows}</table>"))
+                         f"<th>median of R*&gt;0</th><th>mean over all hours</th></tr>{pp_rows}</table>{_mean165(r)}"))
     cs = r.get("choice_shares") or {}
     cs_rows = "".join(f'<tr><td>{_e(k)}</td><td class="num">{_fmt(v["regup"], 0, True)}</td><td class="num">{_fmt(v["regdn"], 0, True)}'
                       f'</td><td class="num">{_fmt(v["neither"], 0, True)}</td></tr>' for k, v in cs.items())
@@ -201,6 +215,16 @@ def render_report(results: dict, config: dict, note: str) -> str:
     parts.append("</table>")
     parts.append(f"<p><small>{_e(note)}</small></p></body></html>")
     return "\n".join(parts)
+
+
+def _mean165(r: dict) -> str:
+    f = r.get("findings", {}).get("mean_potential_profit_after_split_usd_per_mw")
+    if not f:
+        return ""
+    got = ", ".join(f"${v:,.0f}/MW ({_e(k)})" for k, v in f["mean_positive_usd_per_mw"].items() if v is not None)
+    verdict = "reproduced" if f["holds"] else "NOT reproduced"
+    return (f"<p>The paper's average of $165/MW after Feb 2021 is <b>{verdict}</b> here: mean of the profitable hours "
+            f"{got}. {_e(f.get('note', ''))}.</p>")
 
 
 def _share_table(t: dict) -> str:

@@ -442,7 +442,7 @@ def run(cfg: ReproduceConfig, out: str | Path, *, console=None, progress: bool =
                 results["strategies"] = None
                 missing["strategies"] = missing.get("btc_price", "ercot_as_prices missing for the analysis span")
 
-        results["findings"] = _findings(results, pot, grids, sw_e, cfg)
+        results["findings"] = _findings(results, pot, grids, sw_e, cfg, hourly)
         results["missing"] = missing
 
         # 6. figures ------------------------------------------------------------------------
@@ -467,7 +467,7 @@ def run(cfg: ReproduceConfig, out: str | Path, *, console=None, progress: bool =
             else:
                 put("profit_margin_example", None, "profit_margin_example")
             if pot is not None:
-                groups = {k: v for k, v in pot["values"].items() if k != "all"}
+                groups = {k: v for k, v in pot["values"].items() if k != "all" and "without" not in k}
                 put("max_reward", lambda: F.max_reward(groups, note=note, synthetic=synthetic))
                 btc_m = hourly.groupby(pd.PeriodIndex.from_fields(year=hourly["year"].to_numpy(), month=hourly["month"].to_numpy(),
                                                                   freq="M"))["btc_price_usd"].mean()
@@ -511,12 +511,22 @@ def run(cfg: ReproduceConfig, out: str | Path, *, console=None, progress: bool =
     return results
 
 
-def _findings(results: dict, pot, grids, sw_e, cfg: ReproduceConfig) -> dict:
+def _findings(results: dict, pot, grids, sw_e, cfg: ReproduceConfig, hourly: pd.DataFrame | None = None) -> dict:
     """The paper's qualitative findings, each with ``holds`` (bool or None) and the numbers behind it."""
     out = {}
     if pot is not None:
         st = pot["stats"]
-        keys = [k for k in st if k != "all"]
+        keys = [k for k in st if k != "all" and "without" not in k]
+        without = next((k for k in st if "without" in k), None)
+        if without is not None and st[without]["hours"]:
+            got = {k: st[k]["mean_positive_usd_per_mw"] for k in (keys[-1], without)}
+            out["mean_potential_profit_after_split_usd_per_mw"] = {
+                "holds": bool(any(v is not None and abs(v - 165.0) <= 0.2 * 165.0 for v in got.values())),
+                "paper": "the average is $165/MW profit after Feb. 2021 (within 20 % counts as reproduced)",
+                "mean_positive_usd_per_mw": got,
+                "mean_all_hours_usd_per_mw": {k: st[k]["mean_usd_per_mw"] for k in (keys[-1], without)},
+                "note": "sensitive to Winter Storm Uri (February 2021), which is in the 'from' period",
+            }
         if len(keys) == 2 and st[keys[0]]["hours"] and st[keys[1]]["hours"]:
             b, a = st[keys[0]], st[keys[1]]
             fewer = a["share_positive"] < b["share_positive"]
@@ -554,13 +564,25 @@ def _findings(results: dict, pot, grids, sw_e, cfg: ReproduceConfig) -> dict:
         if top is not None:
             g = grids[top]
             up_months = sorted({str(m) for m, row in g.iterrows() if (row.to_numpy() == 1).any()})
-            out["regup_at_highest_btc_only_under_stress"] = {
+            entry = {
                 "holds": None,
                 "paper": "even at $100k/BTC Reg-Up is still profitable, but only under extreme grid stress",
                 "scenario": top,
                 "share_regup": shares[top]["regup"],
                 "months_with_regup": up_months,
             }
+            if hourly is not None and len(hourly):
+                # "stress" = months whose mean Reg-Up price is in the top quartile of the span
+                per = pd.PeriodIndex.from_fields(year=hourly["year"].to_numpy(), month=hourly["month"].to_numpy(), freq="M")
+                monthly = hourly["regup_usd_per_mw"].groupby(per).mean()
+                stress = set(str(m) for m in monthly.index[monthly >= monthly.quantile(0.75)])
+                cells_up = [(str(m), int((row.to_numpy() == 1).sum())) for m, row in g.iterrows()]
+                n_up = sum(n for _, n in cells_up)
+                in_stress = sum(n for m, n in cells_up if m in stress)
+                entry["share_regup_cells_in_top_quartile_price_months"] = in_stress / n_up if n_up else None
+                entry["holds"] = bool(n_up > 0 and in_stress / n_up >= 0.75)
+                entry["paper"] += " (holds: Reg-Up cells exist and >= 75 % of them fall in the top-quartile Reg-Up price months)"
+            out["regup_at_highest_btc_only_under_stress"] = entry
     if results.get("sweeps") and results["sweeps"].get("historical_btc_avg_profit_usd_per_mw_h") is not None:
         v = results["sweeps"]["historical_btc_avg_profit_usd_per_mw_h"]
         out["annual_profit_10mw_usd"] = {"holds": bool(v * 8760 * 10 > 6e6), "value": v * 8760 * 10,
