@@ -170,7 +170,7 @@ def main(argv=None) -> None:
 
     rows = []
     print()
-    print("| m | method | episodes (h) | facility-steps | wall [s] | M facility-steps/s | ns / facility-step "
+    print("| m | method | episodes (h) | facility-steps | CPU [s] | M facility-steps/s | ns / facility-step "
           "| us / step | HiGHS LP ms / step | speed-up vs LP | year projected [s] |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for m in args.sizes:
@@ -218,6 +218,8 @@ def main(argv=None) -> None:
     for m, meth, _wall, _fs, per_step_us, _lp in rows:
         fleet = make_fleet(m)
         c = dsp.DispatchController(fleet, meth)
+        c.step(60.01)  # warm-up: loads the compiled kernel's Python entry point
+        c.reset()
         n = 2000 if m <= 1000 else 300
         fr = freq[0]
         wall, _ = timed(lambda: [c.step(v) for v in fr[:n]])

@@ -549,7 +549,7 @@ def allocate_sparse(delta_mw, x_lo_mw, x_hi_mw) -> np.ndarray:
 
     The order is kept between steps (rows here, 4-s steps in :func:`simulate` and
     :class:`DispatchController`) and only the facilities whose headroom changed are
-    re-inserted, so a step costs O(m + c log c) for c changed facilities instead of a full
+    re-inserted, so a step costs O(m + c log m) for c changed facilities instead of a full
     sort; the result is the same whatever was cached (the order is a strict total order).
 
     Parameters
