@@ -304,3 +304,13 @@ def test_dispatch_deployment_takes_the_engine_rates(demo_hourly):
     assert d.realised_up[0] < 0 < d.realised_dn[0]
     with pytest.raises(ValueError, match="needs frequency_hz"):
         deployment_rates(demo_hourly, "dispatch")
+
+
+def test_dam_electricity_realised_and_known_at_offer(demo_hourly):
+    econ = Economics(electricity_usd_per_mwh=None, electricity_adder_usd_per_mwh=5.0)
+    rho = rate_of_return(demo_hourly, econ)
+    np.testing.assert_allclose(rho, demo_hourly["btc_price_usd"] / 150.0 - demo_hourly["dam_usd_per_mwh"] - 5.0)
+    known = rate_of_return(demo_hourly, econ, known_at_offer=True, window_days=7)
+    lam_hat = trailing_same_hour_mean(demo_hourly, demo_hourly["dam_usd_per_mwh"], window_days=7, min_days=1)
+    np.testing.assert_allclose(known, demo_hourly["btc_price_known_usd"] / 150.0 - lam_hat - 5.0)
+    assert "hourly DAM price + $5/MWh" in econ.describe()

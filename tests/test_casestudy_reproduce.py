@@ -90,7 +90,8 @@ def test_offline_without_data_stops_fast_naming_data_and_demo(tmp_path):
     res = CliRunner().invoke(app, ["reproduce", "--store", str(tmp_path / "empty"), "--out", str(tmp_path / "o"),
                                    "--no-fetch", "--quiet"])
     assert res.exit_code == 2
-    assert "--data DIR" in res.output and "--demo" in res.output
+    msg = " ".join(res.output.split())  # rich wraps long lines
+    assert "--data DIR" in msg and "--demo" in msg
     assert time.perf_counter() - t0 < 30  # "within seconds" (generous for a loaded CI machine)
 
 
@@ -141,3 +142,31 @@ def test_reproduce_from_shared_data_end_to_end(tmp_path, shared_data):
     assert "is <b>NOT reproduced</b>" in text
     assert results["data_span"]["ercot_regulation_deployed"]["available"] is False
     assert "ercot_as_prices" in results["data_span"] and results["data_span"]["btc_price"]["first"].startswith("2017-01-01")
+
+
+def test_config_file_is_validated_and_round_trips(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('demo = true\nmwh_per_btcc = 150\n')
+    res = CliRunner().invoke(app, ["reproduce", "--config", str(bad), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2 and "mwh_per_btcc" in " ".join(res.output.split())
+    bad.write_text('demo = true\nelectricity_source = "rtm"\n')
+    res = CliRunner().invoke(app, ["reproduce", "--config", str(bad), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2 and "electricity_source" in " ".join(res.output.split())
+    res = CliRunner().invoke(app, ["reproduce", "--data", str(tmp_path / "nope"), "--store", str(tmp_path / "s"),
+                                   "--out", str(tmp_path / "o"), "--quiet"])
+    assert res.exit_code == 2 and "no such folder" in " ".join(res.output.split())
+
+
+def test_config_overrides_reach_the_results(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('demo = true\nstart = "2020-07-01"\nend = "2021-07-01"\nmwh_per_btc = 200.0\n'
+                   'electricity_usd_per_mwh = 70.0\nscenario_btc_usd = [30000.0, 90000.0]\ncapacity_mw = 2.5\n')
+    out = tmp_path / "o"
+    res = CliRunner().invoke(app, ["reproduce", "--config", str(cfg), "--out", str(out), "--quiet"])
+    assert res.exit_code == 0, res.output
+    r = json.loads((out / "results.json").read_text())
+    assert "200 MWh/BTC" in r["assumptions"]["economics"] and "$70/MWh" in r["assumptions"]["economics"]
+    assert set(r["choice_shares"]) == {"Historical BTC", "$30k/BTC", "$90k/BTC"}
+    assert set(r["strategies"]["never"]["annual_profit_usd_per_mw"]) == {"2020", "2021"}
+    saved = load_toml(ReproduceConfig, out / "config.toml")
+    assert saved.capacity_mw == 2.5 and saved.start == "2020-07-01" and saved.demo is True
