@@ -51,6 +51,7 @@ def test_overlap_later_file_wins_and_is_reported(tmp_path, f2025):
     st = data.status(s)["series"]["ercot_as_prices"]
     rows_in_store = {src["source"]: src["rows_in_store"] for src in st["sources"]}
     assert rows_in_store == {str(f2025): 12_235 - 10, str(fix): 10}
+    assert st["superseded_rows"] == 10 and st["duplicates"] == 0
     # within one import, the later argument wins
     s2 = tmp_path / "s2"
     data.import_paths([fix, f2025], store=s2)

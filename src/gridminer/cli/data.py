@@ -74,15 +74,16 @@ def status_cmd(
                       "or download with `gridminer data fetch`", highlight=False)
         return
     t = Table(title=f"store {st['store']}")
-    for c in ("series", "id", "first interval (UTC)", "last interval (UTC)", "rows", "missing", "dup", "files"):
-        t.add_column(c, justify="right" if c in ("rows", "missing", "dup", "files") else "left")
+    num = ("rows", "missing", "dup", "replaced", "files")
+    for c in ("series / id", "first (UTC)", "last (UTC)", *num):
+        t.add_column(c, justify="right" if c in num else "left", min_width=18 if c == "series / id" else None)
     for name, s in st["series"].items():
-        t.add_row(name, "(all)", _short(s["first"]), _short(s["last"]), f"{s['rows']:,}", f"{s['missing_intervals']:,}",
-                  str(s["duplicates"]), str(len(s["sources"])), style="bold")
+        t.add_row(name, _short(s["first"]), _short(s["last"]), f"{s['rows']:,}", f"{s['missing_intervals']:,}",
+                  str(s["duplicates"]), f"{s['superseded_rows']:,}", str(len(s["sources"])), style="bold")
         if len(s["groups"]) > 1:
             for g in s["groups"]:
-                t.add_row("", str(g["id"]), _short(g["first"]), _short(g["last"]), f"{g['rows']:,}",
-                          f"{g['missing_intervals']:,}", str(g["duplicates"]), "")
+                t.add_row(f"  {g['id']}", _short(g["first"]), _short(g["last"]), f"{g['rows']:,}",
+                          f"{g['missing_intervals']:,}", str(g["duplicates"]), "", "")
     console.print(t)
     for name, s in st["series"].items():
         for g in s["groups"]:

@@ -275,7 +275,10 @@ def status(store=None, *, max_gaps: int = 20) -> dict:
     -------
     dict
         ``{"store": path, "series": {name: {"first", "last", "rows", "missing_intervals",
-        "duplicates", "groups": [per product/point ...], "sources": [...]}}, "absent": [...]}``.
+        "duplicates", "superseded_rows", "groups": [per product/point ...], "sources": [...]}},
+        "absent": [...]}``. ``duplicates`` counts repeated (time, id) keys in the stored table
+        (0 unless the store was edited by hand: imports resolve overlaps); ``superseded_rows``
+        counts rows that overlapping later files replaced.
         Gaps are listed (up to ``max_gaps`` per product/point), never filled.
     """
     from gridminer.data.store import coverage
@@ -303,6 +306,8 @@ def status(store=None, *, max_gaps: int = 20) -> dict:
             "rows": len(df),
             "missing_intervals": int(sum(g["missing_intervals"] for g in cov["groups"])),
             "duplicates": int(sum(g["duplicates"] for g in cov["groups"])),
+            # rows read from a file but replaced by a later file for the same interval (overlaps)
+            "superseded_rows": int(sum(src["rows_read"] - src["rows_in_store"] for src in sources)),
             "groups": cov["groups"],
             "sources": sources,
         }
