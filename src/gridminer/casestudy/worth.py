@@ -120,7 +120,13 @@ def rate_of_return(hourly: pd.DataFrame, econ: Economics, *, known_at_offer: boo
     Returns
     -------
     ndarray
-        ρ [$/MWh]; NaN where an input is missing.
+        ρ [$/MWh]. Known at offer: NaN where there is not yet enough history.
+
+    Raises
+    ------
+    ValueError
+        Realised ρ with a BTC or DAM price missing in any hour (naming the series, the count
+        and the first such hour).
     """
     e = _energy_per_btc(hourly, econ)
     if econ.btc_price_usd is None:
@@ -139,7 +145,17 @@ def rate_of_return(hourly: pd.DataFrame, econ: Economics, *, known_at_offer: boo
         lam = lam + econ.electricity_adder_usd_per_mwh
     else:
         lam = np.full(len(hourly), float(econ.electricity_usd_per_mwh))
-    return np.asarray(mining.mining_rate_of_return_usd_per_mwh(u, e, lam), float)
+    if not known_at_offer:
+        for arr, what in ((u, "btc_price"), (lam, "ercot_dam_spp")):
+            if np.isnan(arr).any():
+                first = hourly.index[np.flatnonzero(np.isnan(arr))[0]]
+                raise ValueError(f"{what}: missing for {int(np.isnan(arr).sum())} of {arr.size} analysed hours "
+                                 f"(first {first.isoformat()}); realised profits need every hour")
+    # known at offer: hours without enough history stay NaN (no estimate -> no offer)
+    ok = ~(np.isnan(u) | np.isnan(lam))
+    rho = np.full(len(hourly), np.nan)
+    rho[ok] = np.asarray(mining.mining_rate_of_return_usd_per_mwh(u[ok], e[ok], lam[ok]), float)
+    return rho
 
 
 def cell_ids(hourly: pd.DataFrame) -> tuple[np.ndarray, pd.DataFrame]:
