@@ -52,7 +52,7 @@ STYLE = {
     "grid.alpha": 0.3,
     "grid.linewidth": 0.5,
     "figure.dpi": 100,
-    "savefig.dpi": 200,
+    "savefig.dpi": 150,
     "svg.fonttype": "none",
     "svg.hashsalt": "gridminer",
 }
@@ -113,7 +113,7 @@ def save(fig, outdir: str | Path, name: str) -> dict[str, str]:
     with plt.rc_context(STYLE):
         for ext in ("png", "svg"):
             p = outdir / f"{name}.{ext}"
-            fig.savefig(p, bbox_inches="tight", metadata={"Date": None} if ext == "svg" else None)
+            fig.savefig(p, metadata={"Date": None} if ext == "svg" else None)
             paths[ext] = str(p)
     plt.close(fig)
     return paths
