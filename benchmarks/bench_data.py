@@ -7,7 +7,8 @@ Rows:
    merge + Parquet snapshot) vs the bare read of the same files (pandas ``read_csv`` of every
    CSV + calamine ``read_excel`` of every workbook, nothing checked, nothing stored).
 2. Re-import of the same folder (sha256 no-op) vs the full import.
-3. XLSX engine: one NP4-180-ER workbook read with calamine (what the readers use) vs openpyxl.
+3. XLSX engine: one NP4-180-ER workbook read by pandas with calamine vs openpyxl; and the
+   full ``read_dam_spp`` (calamine directly, validation, DST-aware UTC) vs the bare pandas read.
 4. ``load()`` of one year of AS prices (35,040 rows; Parquet scan with row-group pruning) vs
    what a user does without the store: ``pd.read_csv`` of the derived tidy CSV, UTC parse,
    filter, melt to the same long table; and vs the bare ``read_csv`` alone (less work: wide,
@@ -85,6 +86,10 @@ def main(argv=None) -> int:
         t_cal = _best(lambda: pd.read_excel(wb, sheet_name=None, engine="calamine"), rep)
         t_opx = _best(lambda: pd.read_excel(wb, sheet_name=None, engine="openpyxl"), 1)
         rows.append(("XLSX read, 1 NP4-180-ER workbook", f"calamine {t_cal:.2f} s", f"openpyxl {t_opx:.2f} s", t_opx / t_cal, "x faster (calamine)"))
+        from gridminer.data import ercot
+
+        t_rd = _best(lambda: ercot.read_dam_spp(wb), rep)
+        rows.append(("  read_dam_spp (read+validate+UTC)", f"{t_rd:.2f} s", f"pandas calamine read {t_cal:.2f} s", t_cal / t_rd, "x the bare read speed"))
 
         # 4./5. load latency
         tidy = shared / "ercot/as_prices/ercot_dam_as_mcpc_hourly_2022_2025_tidy.csv"
