@@ -230,9 +230,9 @@ def main(argv=None) -> None:
     for meth in dsp.METHODS:
         ns = {m: wall / fs * 1e9 for m, mm, wall, fs, _, _ in rows if mm == meth}
         if len(ns) > 1:
-            lo, hi = min(ns.values()), max(ns.values())
+            big = [v for m, v in ns.items() if m >= 100] or list(ns.values())
             print(f"{meth}: ns per facility-step across m: " + ", ".join(f"m={m}: {v:.2f}" for m, v in ns.items())
-                  + f"  (max/min {hi / lo:.2f})")
+                  + f"  (max/min over m >= 100: {max(big) / min(big):.2f}; at small m the fixed cost per step dominates)")
 
 
 if __name__ == "__main__":
