@@ -67,6 +67,9 @@ class _Server:
                     lst = [{"Document": {"DocID": k, "ConstructedName": n, "FriendlyName": n.split(".")[-2],
                                          "PublishDate": f"2024-01-0{i + 1}T00:00:00-06:00"}}
                            for i, (k, (n, _)) in enumerate(srv.docs.items())]
+                    # the XML twin ERCOT also lists; requesting it would 404 here
+                    lst.append({"Document": {"DocID": "999999", "ConstructedName": "rpt.00013091.DAMASMCPC_2022_xml.zip",
+                                             "FriendlyName": "DAMASMCPC_2022_xml", "PublishDate": "2024-01-05T00:00:00-06:00"}})
                     self.wfile.write(self._send(json.dumps({"ListDocsByRptTypeRes": {"DocumentList": lst}}).encode(), "application/json"))
                 elif u.path == "/misdownload/servlets/mirDownload":
                     doc = q["doclookupId"][0]
@@ -123,6 +126,19 @@ def test_fetch_ercot_with_resume_and_retry(tmp_path, shared_data):
         rep2 = data.fetch("ercot_as_prices", "2022-01-01", "2024-01-01", store=store, base_urls={"ercot": srv.url})
         assert not rep2.imported and len(rep2.unchanged) == 2
         assert all("IceDocList" in e[0] for e in srv.log[n:])  # only the listing was asked again
+
+
+def test_blockchain_chart_json_form(tmp_path, shared_data):
+    import pandas as pd
+
+    rows = (shared_data / "bitcoin/btc_difficulty_daily_2020_2025.csv").read_text().splitlines()[1:]
+    vals = [{"x": int(pd.Timestamp(d, tz="UTC").timestamp()), "y": float(v)} for d, v in (r.split(",") for r in rows)]
+    p = tmp_path / "difficulty.json"
+    p.write_text(json.dumps({"status": "ok", "name": "Difficulty", "unit": "", "period": "day", "values": vals}))
+    store = tmp_path / "s"
+    assert data.import_paths([p], store=store).imported[0]["series"] == "btc_difficulty"
+    d = data.load("btc_difficulty", "2023-02-01", "2023-02-02", store=store)
+    assert d["difficulty"].iloc[0] / 1e12 == pytest.approx(39.35, abs=0.005)
 
 
 def test_fetch_blockchain_chart(tmp_path, shared_data):

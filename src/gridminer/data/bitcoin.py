@@ -9,7 +9,8 @@ column in the series' unit. Formats (``docs/data_formats.md``):
 - blockchain.com chart exports: ``Date,Mining_Difficulty`` / ``Date,difficulty``,
   ``Date,HashRate`` / ``Date,hash-rate`` [TH/s], ``Date,Miners_Revenue_USD`` /
   ``Date,miners-revenue`` [USD/day], and the header-less ``timestamp,value`` CSV the chart API
-  returns (then the series must be named).
+  returns (then the series must be named), and the chart API's JSON
+  (``{"name": "Difficulty", "values": [{"x": <unix s>, "y": <value>}, ...]}``).
 """
 
 from __future__ import annotations
@@ -79,6 +80,33 @@ def read_btc_price(src, name: str | None = None) -> pd.DataFrame:
     return finish("btc_price", out, name)
 
 
+#: blockchain.com JSON ``name`` field -> series.
+CHART_JSON_NAMES = {"difficulty": "btc_difficulty", "hash rate": "btc_hashrate", "total hash rate (th/s)": "btc_hashrate",
+                    "miners revenue": "btc_miners_revenue", "miners revenue (usd)": "btc_miners_revenue",
+                    "market price (usd)": "btc_price", "market price": "btc_price"}
+
+
+def _chart_json(name: str, data: bytes, series: str | None):
+    """blockchain.com ``format=json``: ``{"name": ..., "values": [{"x": unix s, "y": value}]}``."""
+    import json
+
+    try:
+        doc = json.loads(data)
+        values = doc["values"]
+        x = [v["x"] for v in values]
+        y = [v["y"] for v in values]
+    except (ValueError, KeyError, TypeError) as exc:
+        raise DataFormatError(name, f"blockchain.com chart JSON: expected {{'values': [{{'x', 'y'}}]}} ({exc})") from exc
+    found = CHART_JSON_NAMES.get(str(doc.get("name", "")).strip().lower())
+    if series is not None and found is not None and found != series:
+        raise DataFormatError(name, f"file holds {found} (name {doc.get('name')!r}), not {series}")
+    found = found or series
+    if found is None:
+        raise DataFormatError(name, f"blockchain.com chart JSON named {doc.get('name')!r}: unknown series; name it")
+    dates = pd.to_datetime(pd.Series(x, dtype="float64"), unit="s").dt.strftime("%Y-%m-%d")
+    return found, dates, pd.Series(y, dtype="float64"), (lambda i: f"values[{int(i)}]")
+
+
 def read_blockchain_chart(src, name: str | None = None, series: str | None = None) -> pd.DataFrame:
     """Read a blockchain.com chart export (difficulty, hash rate, miners' revenue, price).
 
@@ -98,6 +126,11 @@ def read_blockchain_chart(src, name: str | None = None, series: str | None = Non
         :func:`gridminer.data.btc_difficulty_daily`).
     """
     name, data = open_source(src, name)
+    if data.lstrip()[:1] == b"{":
+        found, dates, values, where = _chart_json(name, data, series)
+        vcol = CHART_COLUMNS[CHART_NAMES[found]][1]
+        v = to_float(name, values.to_numpy(), vcol, where)
+        return finish(found, pd.DataFrame({"date": parse_daily_dates(name, dates, "x", where), vcol: v}), name)
     rows = sniff_header(data, 1)
     header = [c.lower() for c in rows[0]] if rows else []
     if len(header) == 2 and header[0] == "date" and header[1] in CHART_COLUMNS:
@@ -128,6 +161,9 @@ def read_blockchain_chart(src, name: str | None = None, series: str | None = Non
 
 def detect(name: str, data: bytes) -> str | None:
     """``"btc_price"`` or ``"blockchain_chart"`` when the CSV header fits, else ``None``."""
+    head = data.lstrip()[:4096]
+    if head[:1] == b"{" and b'"values"' in data and any(f'"{n}"'.encode() in head.lower() for n in CHART_JSON_NAMES):
+        return "blockchain_chart"
     rows = sniff_header(data, 3)
     if not rows:
         return None

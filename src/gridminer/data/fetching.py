@@ -17,7 +17,9 @@ btc_difficulty etc.    blockchain.com charts API (``/charts/<name>?format=csv``)
 The ERCOT archive is listed through ``/misapp/servlets/IceDocListJsonWS?reportTypeId=<id>``
 (JSON ``ListDocsByRptTypeRes.DocumentList[].Document`` with ``DocID``, ``ConstructedName``,
 ``FriendlyName``, ``PublishDate``) and each document is downloaded from
-``/misdownload/servlets/mirDownload?doclookupId=<DocID>``. Documents of a period re-posted by
+``/misdownload/servlets/mirDownload?doclookupId=<DocID>``; XML twins of CSV documents are
+skipped. The MIS list of a *daily* report (NP4-188-CD, NP4-33-CD) holds only about the last
+31 days: history comes from the yearly reports (NP4-181-ER, NP4-180-ER, NP6-785-ER). Documents of a period re-posted by
 ERCOT are imported oldest first, so the latest posting wins (the store's overlap rule).
 
 Downloads: connect timeout (default 3 s) and read timeout, retries with exponential backoff on
@@ -211,6 +213,9 @@ def _select_docs(docs: list[dict], period: str, start: pd.Timestamp, end: pd.Tim
     chosen = []
     for d in docs:
         text = f"{d.get('FriendlyName', '')} {d.get('ConstructedName', '')}"
+        if re.search(r"(_xml\b|\.xml\b)", text, flags=re.IGNORECASE):
+            continue  # ERCOT lists daily reports twice, as CSV and as XML zips: take the CSV
+
         if period == "year":
             years = {int(y) for y in re.findall(r"(?<!\d)(20\d\d)(?!\d)", text)}
             if any(start.year <= y <= (end - pd.Timedelta(1)).year for y in years):
