@@ -314,3 +314,19 @@ def test_dam_electricity_realised_and_known_at_offer(demo_hourly):
     lam_hat = trailing_same_hour_mean(demo_hourly, demo_hourly["dam_usd_per_mwh"], window_days=7, min_days=1)
     np.testing.assert_allclose(known, demo_hourly["btc_price_known_usd"] / 150.0 - lam_hat - 5.0)
     assert "hourly DAM price + $5/MWh" in econ.describe()
+
+
+def test_sweep_over_machine_efficiency_uses_difficulty_and_subsidy(demo_hourly):
+    dep = deployment_rates(demo_hourly)
+    res = sweep(demo_hourly, dep, [40000.0], [21.5, 29.5], [50.0], energy_axis="efficiency_j_per_th")
+    for i, eff in enumerate((21.5, 29.5)):
+        econ = Economics(btc_price_usd=40000.0, mwh_per_btc=None, efficiency_j_per_th=eff, electricity_usd_per_mwh=50.0)
+        bt = backtest(demo_hourly, econ, dep, strategies=("month_hour_in_sample",))
+        assert res.avg_profit_usd_per_mw_h[0, i, 0] == pytest.approx(bt.profit["month_hour_in_sample"].mean(), rel=1e-10)
+    su, sd, _ = cell_worth_sums(demo_hourly, dep, [np.nan], [25.0], [np.nan], energy_axis="efficiency_j_per_th",
+                                difficulty=30e12, convention="paper")
+    su2, sd2, _ = cell_worth_sums_numpy(demo_hourly, dep, [np.nan], [25.0], [np.nan], energy_axis="efficiency_j_per_th",
+                                        difficulty=30e12, convention="paper")
+    np.testing.assert_allclose(su, su2, rtol=1e-11, atol=1e-7)
+    with pytest.raises(ValueError, match="energy_axis"):
+        sweep(demo_hourly, dep, [40000.0], [21.5], [50.0], energy_axis="joules")

@@ -141,6 +141,12 @@ def test_reproduce_from_shared_data_end_to_end(tmp_path, shared_data):
     assert m["mean_positive_usd_per_mw"]["from 2021-02"] == pytest.approx(769.45, abs=0.01)
     assert "is <b>NOT reproduced</b>" in text
     assert results["data_span"]["ercot_regulation_deployed"]["available"] is False
+    import pandas as pd
+
+    cells = pd.read_csv(out / results["tables"]["expected_worth_in_sample"])
+    assert len(cells) == 48 * 24 and cells["n_hours"].sum() == 35064
+    hourly = pd.read_csv(out / results["tables"]["strategies_hourly"])
+    assert len(hourly) == 35064 and (hourly["never_usd_per_mw"] == 0).all()
     assert "ercot_as_prices" in results["data_span"] and results["data_span"]["btc_price"]["first"].startswith("2017-01-01")
 
 

@@ -206,6 +206,11 @@ def render_report(results: dict, config: dict, note: str) -> str:
                          "settled on realised prices.",
                          f"<p>Not in the paper. Profit per MW-year [$]:</p>{table}"))
     parts.append(_figure(r, "cumulative_profit", "New: cumulative profit per MW of each strategy.", ""))
+    if r.get("tables"):
+        parts.append("<h2>Tables (CSV)</h2><ul>")
+        for k, v in r["tables"].items():
+            parts.append(f'<li><a href="{_e(v)}">{_e(k)}</a></li>')
+        parts.append("</ul>")
     # config ------------------------------------------------------------------------------
     parts.append("<h2>Resolved configuration</h2><p>Also saved as <code>config.toml</code>; rerun with "
                  "<code>gridminer reproduce --config config.toml</code>.</p><table>")

@@ -418,6 +418,13 @@ def run(cfg: ReproduceConfig, out: str | Path, *, console=None, progress: bool =
                     "historical_btc_avg_profit_usd_per_mw_h": None if hist is None else float(hist.avg_profit_usd_per_mw_h.ravel()[0]),
                     "hours": sw_e.hours,
                 }
+                if hourly["difficulty"].notna().all():
+                    sw_m = sweep(hourly, dep, b, list(cfg.machines.values()), [cfg.electricity_usd_per_mwh],
+                                 energy_axis="efficiency_j_per_th")
+                    results["sweeps"]["avg_profit_usd_per_mw_h_by_machine_historical_difficulty"] = {
+                        m: sw_m.avg_profit_usd_per_mw_h[:, i, 0].tolist() for i, m in enumerate(cfg.machines)}
+                else:
+                    missing["sweeps_by_machine"] = "btc_difficulty missing for part of the analysis span"
             else:
                 missing["sweeps"] = "ercot_as_prices missing for the analysis span"
 
@@ -500,6 +507,8 @@ def run(cfg: ReproduceConfig, out: str | Path, *, console=None, progress: bool =
 
         # 7. report -------------------------------------------------------------------------
         with stages.stage("report"):
+            tables = _write_tables(out / "tables", hourly, econ, dep, grids, bt, sw_e, sw_l, cfg)
+            results["tables"] = {k: str(Path(v).relative_to(out)) for k, v in tables.items()}
             results["timings_s"] = {k: round(v, 3) for k, v in stages.times.items()}
             results["figures"] = {k: {e: str(Path(p).relative_to(out)) for e, p in v.items()} for k, v in figs.items()}
             results = _finite(results)
@@ -509,6 +518,37 @@ def run(cfg: ReproduceConfig, out: str | Path, *, console=None, progress: bool =
     results["timings_s"]["total"] = round(time.perf_counter() - t_start, 3)
     (out / "results.json").write_text(json.dumps(_finite(results), indent=2, allow_nan=False), encoding="utf-8")
     return results
+
+
+def _write_tables(tdir: Path, hourly, econ, dep, grids, bt, sw_e, sw_l, cfg: ReproduceConfig) -> dict:
+    """CSV tables beside the report (the numbers behind the figures, for further analysis)."""
+    from gridminer.casestudy.worth import expected_worth
+
+    tdir.mkdir(parents=True, exist_ok=True)
+    out = {}
+
+    def put(name, df, **kw):
+        path = tdir / f"{name}.csv"
+        df.to_csv(path, float_format="%.6g", **kw)
+        out[name] = str(path)
+
+    if grids is not None:
+        cells = expected_worth(hourly, econ, dep, "in_sample").cells
+        put("expected_worth_in_sample", cells, index=False)
+        for label, g in grids.items():
+            slug = "".join(ch if ch.isalnum() else "_" for ch in label).strip("_").lower()
+            put(f"choices_{slug}", g.rename_axis("month"))
+    if bt is not None:
+        hourly_p = (bt.profit / bt.capacity_mw).add_suffix("_usd_per_mw")
+        hourly_p.insert(0, "interval_start_local", hourly_p.index.tz_convert("America/Chicago").strftime("%Y-%m-%d %H:%M%z"))
+        put("strategies_hourly", hourly_p)
+        put("strategies_annual", bt.annual)
+    if sw_e is not None:
+        put("sweep_by_mwh_per_btc", pd.DataFrame(sw_e.avg_profit_usd_per_mw_h[:, :, 0], index=pd.Index(sw_e.btc_usd, name="btc_usd"),
+                                                 columns=[f"{e:g}_mwh_per_btc" for e in sw_e.mwh_per_btc]))
+        put("sweep_by_electricity", pd.DataFrame(sw_l.avg_profit_usd_per_mw_h[:, 0, :], index=pd.Index(sw_l.btc_usd, name="btc_usd"),
+                                                 columns=[f"{v:g}_usd_per_mwh" for v in sw_l.electricity_usd_per_mwh]))
+    return out
 
 
 def _findings(results: dict, pot, grids, sw_e, cfg: ReproduceConfig, hourly: pd.DataFrame | None = None) -> dict:

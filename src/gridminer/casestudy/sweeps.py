@@ -26,8 +26,8 @@ import numba
 import numpy as np
 import pandas as pd
 
-from gridminer import participation
-from gridminer._validation import as_float_array
+from gridminer import mining, participation
+from gridminer._validation import as_float_array, check_choice
 from gridminer.casestudy.deployment import DeploymentRates
 from gridminer.casestudy.worth import cell_ids
 
@@ -35,7 +35,7 @@ __all__ = ["SweepResult", "cell_worth_sums", "cell_worth_sums_numpy", "decide_an
 
 
 @numba.njit(parallel=True, cache=True, fastmath=False)
-def _cell_sums_kernel(pi_up, pi_dn, eps_up, eps_dn, ids, n_cells, btc_h, btc_s, inv_e_s, lam_h, lam_s):  # pragma: no cover - compiled
+def _cell_sums_kernel(pi_up, pi_dn, eps_up, eps_dn, ids, n_cells, btc_h, btc_s, inv_e_s, inv_e_h, lam_h, lam_s):  # pragma: no cover - compiled
     n_b, n_e, n_l = btc_s.size, inv_e_s.size, lam_s.size
     n_s = n_b * n_e * n_l
     # scenario-major: the cell sums of one scenario are one contiguous row (fits in cache)
@@ -52,7 +52,7 @@ def _cell_sums_kernel(pi_up, pi_dn, eps_up, eps_dn, ids, n_cells, btc_h, btc_s, 
         for h in range(n_h):
             u = btc_h[h] if hist_b else btc_s[ib]
             lam = lam_h[h] if hist_l else lam_s[il]
-            rho = u * inv_e - lam
+            rho = u * inv_e * inv_e_h[h] - lam
             if rho < 0.0:
                 wu = pi_up[h] + rho * (eps_up[h] + 1.0)
                 wd = pi_dn[h] + rho * eps_dn[h]
@@ -63,6 +63,25 @@ def _cell_sums_kernel(pi_up, pi_dn, eps_up, eps_dn, ids, n_cells, btc_h, btc_s, 
             su[s, c] += wu
             sd[s, c] += wd
     return su, sd
+
+
+_ENERGY_AXES = ("mwh_per_btc", "efficiency_j_per_th")
+
+
+def _energy_hourly(hourly: pd.DataFrame, energy_axis: str, difficulty, convention: str) -> np.ndarray:
+    """1/e per unit of the energy axis for each hour: 1 for MWh/BTC; 1/(MWh/BTC at 1 J/TH) for J/TH."""
+    check_choice("energy_axis", energy_axis, _ENERGY_AXES)
+    if energy_axis == "mwh_per_btc":
+        return np.ones(len(hourly))
+    if difficulty is None:
+        d = hourly["difficulty"].to_numpy(float) if "difficulty" in hourly else np.full(len(hourly), np.nan)
+        if np.isnan(d).any():
+            raise ValueError(f"btc_difficulty: missing for {int(np.isnan(d).sum())} hours (energy axis in J/TH "
+                             "with historical difficulty)")
+    else:
+        d = np.full(len(hourly), float(as_float_array("difficulty", difficulty, positive=True)))
+    subsidy = mining.block_subsidy_btc(hourly.index)  # by date: the April 2024 halving included
+    return 1.0 / np.asarray(mining.energy_per_btc_mwh(1.0, d, subsidy_btc=subsidy, convention=convention), float)
 
 
 def _axes(btc_usd, mwh_per_btc, electricity_usd_per_mwh):
@@ -86,8 +105,11 @@ def _hourly_inputs(hourly: pd.DataFrame, deployment: DeploymentRates, b: np.ndar
     return pu, pdn, btc_h, lam_h
 
 
-def cell_worth_sums(hourly, deployment, btc_usd, mwh_per_btc, electricity_usd_per_mwh):
+def cell_worth_sums(hourly, deployment, btc_usd, mwh_per_btc, electricity_usd_per_mwh, *, energy_axis="mwh_per_btc",
+                    difficulty=None, convention="exact"):
     """Σ_h∈c w_up and Σ_h∈c w_dn for every cell × scenario (compiled kernel).
+
+    ``mwh_per_btc`` holds J/TH values when ``energy_axis="efficiency_j_per_th"`` (see :func:`sweep`).
 
     Returns
     -------
@@ -100,12 +122,13 @@ def cell_worth_sums(hourly, deployment, btc_usd, mwh_per_btc, electricity_usd_pe
     ids, cells = cell_ids(hourly)
     su, sd = _cell_sums_kernel(
         pu, pdn, np.ascontiguousarray(deployment.realised_up, float), np.ascontiguousarray(deployment.realised_dn, float),
-        ids, len(cells), btc_h, b, 1.0 / e, lam_h, lam,
+        ids, len(cells), btc_h, b, 1.0 / e, _energy_hourly(hourly, energy_axis, difficulty, convention), lam_h, lam,
     )
     return su.T, sd.T, cells
 
 
-def cell_worth_sums_numpy(hourly, deployment, btc_usd, mwh_per_btc, electricity_usd_per_mwh, *, chunk: int = 64):
+def cell_worth_sums_numpy(hourly, deployment, btc_usd, mwh_per_btc, electricity_usd_per_mwh, *, energy_axis="mwh_per_btc",
+                          difficulty=None, convention="exact", chunk: int = 64):
     """Same as :func:`cell_worth_sums` with numpy and :func:`gridminer.participation.worth_up` (reference).
 
     Vectorised over hours and a chunk of scenarios at a time (memory ``hours × chunk``).
@@ -113,6 +136,7 @@ def cell_worth_sums_numpy(hourly, deployment, btc_usd, mwh_per_btc, electricity_
     b, e, lam = _axes(btc_usd, mwh_per_btc, electricity_usd_per_mwh)
     pu, pdn, btc_h, lam_h = _hourly_inputs(hourly, deployment, b, lam)
     ids, cells = cell_ids(hourly)
+    inv_e_h = _energy_hourly(hourly, energy_axis, difficulty, convention)
     bb, ee, ll = (x.ravel() for x in np.meshgrid(b, e, lam, indexing="ij"))
     n_s, k = bb.size, len(cells)
     su = np.zeros((k, n_s))
@@ -124,7 +148,7 @@ def cell_worth_sums_numpy(hourly, deployment, btc_usd, mwh_per_btc, electricity_
         sl = slice(lo, min(lo + chunk, n_s))
         u = np.where(np.isnan(bb[sl])[None, :], btc_h[:, None], bb[sl][None, :])
         lm = np.where(np.isnan(ll[sl])[None, :], lam_h[:, None], ll[sl][None, :])
-        rho = u / ee[sl][None, :] - lm
+        rho = u / (ee[sl][None, :] / inv_e_h[:, None]) - lm
         wu = np.asarray(participation.worth_up(pu[:, None], rho, deployment.realised_up[:, None]), float)
         wd = np.asarray(participation.worth_dn(pdn[:, None], rho, deployment.realised_dn[:, None]), float)
         su[:, sl] = onehot @ wu
@@ -179,7 +203,8 @@ class SweepResult:
     Attributes
     ----------
     btc_usd, mwh_per_btc, electricity_usd_per_mwh : ndarray
-        The axes (NaN = historical series).
+        The axes (NaN = historical series); ``mwh_per_btc`` holds J/TH when
+        ``energy_axis == "efficiency_j_per_th"``.
     avg_profit_usd_per_mw_h : ndarray (n_b, n_e, n_l)
         Mean over all hours of the profit per MW of capacity [$/MW per hour].
     share_regup, share_regdn, share_neither : ndarray (n_b, n_e, n_l)
@@ -197,6 +222,7 @@ class SweepResult:
     share_neither: np.ndarray
     hours: int
     capacity_mw: float
+    energy_axis: str = "mwh_per_btc"
 
     def annual_profit_usd(self, capacity_mw: float = 1.0) -> np.ndarray:
         """Average profit scaled to a year of ``capacity_mw`` [$/yr] (8,760 h)."""
@@ -212,6 +238,9 @@ def sweep(
     *,
     capacity_mw: float = 1.0,
     engine: str = "numba",
+    energy_axis: str = "mwh_per_btc",
+    difficulty: float | None = None,
+    convention: str = "exact",
 ) -> SweepResult:
     """Average profit of the in-sample month-hour rule for every scenario of the grid.
 
@@ -224,23 +253,31 @@ def sweep(
     btc_usd : array_like
         BTC prices [$/BTC]; NaN = historical daily close.
     mwh_per_btc : array_like
-        Energy per BTC [MWh/BTC], > 0.
+        Energy per BTC [MWh/BTC], > 0 -- or machine efficiencies [J/TH] when
+        ``energy_axis="efficiency_j_per_th"``.
     electricity_usd_per_mwh : array_like
         Electricity prices [$/MWh]; NaN = historical DAM price.
     capacity_mw : float
         C [MW]; profits are reported per MW.
     engine : {"numba", "numpy"}
         Kernel for the hours × scenarios part.
+    energy_axis : {"mwh_per_btc", "efficiency_j_per_th"}
+        Meaning of the second axis. With J/TH the energy per BTC of each hour is
+        :func:`gridminer.mining.energy_per_btc_mwh` of the difficulty and the block subsidy by
+        date (the April 2024 halving included).
+    difficulty : float, optional
+        Fixed network difficulty for the J/TH axis; ``None`` = the historical daily series.
+    convention : {"exact", "paper"}
+        Hashes-per-block convention for the J/TH axis.
 
     Returns
     -------
     SweepResult
     """
+    check_choice("engine", engine, ("numba", "numpy"))
     b, e, lam = _axes(btc_usd, mwh_per_btc, electricity_usd_per_mwh)
     fn = cell_worth_sums if engine == "numba" else cell_worth_sums_numpy
-    if engine not in ("numba", "numpy"):
-        raise ValueError(f"engine: expected 'numba' or 'numpy', got {engine!r}")
-    su, sd, cells = fn(hourly, deployment, b, e, lam)
+    su, sd, cells = fn(hourly, deployment, b, e, lam, energy_axis=energy_axis, difficulty=difficulty, convention=convention)
     profit, hu, hd, _ = decide_and_settle(su, sd, cells["n_hours"].to_numpy(), 1.0)
     n_h = int(cells["n_hours"].sum())
     shape = (b.size, e.size, lam.size)
@@ -252,4 +289,5 @@ def sweep(
         (1.0 - (hu + hd) / n_h).reshape(shape),
         n_h,
         float(capacity_mw),
+        energy_axis,
     )
