@@ -378,3 +378,30 @@ def test_sparse_order_cache_large_fleet_matches_paper_algorithm():
             x_lo, x_hi = step_bounds(d, fleet.c_up_mw, fleet.c_dn_mw, r_lo, r_hi)
             np.testing.assert_array_equal(r.x_mw[e, t], _sparse_naive(r.delta_mw[e, t], x_lo, x_hi))
             d = r.d_mw[e, t]
+
+
+@pytest.mark.parametrize("rule", ["equitable", "sparse"])
+def test_accumulated_metrics_equal_recomputation_from_paths(rule):
+    """Every metric the kernel accumulates equals a plain numpy recomputation from x and d."""
+    fleet = _fleet(np.random.default_rng(21), 6)
+    f = synthetic_frequency(3 * 900, seed=22, sigma_hz=0.03).reshape(3, 900)
+    r = simulate(f, fleet, rule, beta_mw_per_hz=150.0)
+    dt_h = 4.0 / 3600.0
+    x, d = r.x_mw, r.d_mw
+    np.testing.assert_allclose(r.energy_dn_mwh, np.maximum(d, 0).sum(axis=1) * dt_h, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(r.energy_up_mwh, np.minimum(d, 0).sum(axis=1) * dt_h, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(r.movement_mw, np.abs(x).sum(axis=(0, 1)), rtol=1e-12)
+    np.testing.assert_array_equal(r.moved_steps, (x != 0).sum(axis=(0, 1)))
+    np.testing.assert_array_equal(r.n_moved, (x != 0).sum(axis=2))
+    np.testing.assert_allclose(r.sum_x_mw, x.sum(axis=2), rtol=1e-12, atol=1e-9)
+    at_cap = ((d > 0) & (d >= fleet.c_dn_mw)) | ((d < 0) & (d <= -fleet.c_up_mw))
+    np.testing.assert_array_equal(r.at_capacity_steps, at_cap.sum(axis=(0, 1)))
+    # dispatch integrates the changes, reset to 0 at each hour
+    np.testing.assert_allclose(d, np.cumsum(x, axis=1), atol=1e-9)
+    met = r.metrics()
+    err = np.abs(r.delta_mw - x.sum(axis=2))
+    assert met["tracking_error_mwh"] == pytest.approx(err.sum() * dt_h, rel=1e-9, abs=1e-12)
+    y = (np.abs(r.energy_up_mwh.sum(0)) + r.energy_dn_mwh.sum(0)) / (fleet.c_up_mw + fleet.c_dn_mw)
+    y = y[(fleet.c_up_mw + fleet.c_dn_mw) > 0]
+    assert met["fairness_jain"] == pytest.approx(y.sum() ** 2 / (y.size * (y * y).sum()))
+    assert met["deployment_rate_dn"] == pytest.approx(r.energy_dn_mwh.sum() / (fleet.total_c_dn_mw * 3.0))

@@ -1017,6 +1017,14 @@ def simulate(frequency_hz, fleet: Fleet, method: str = "equitable", beta_mw_per_
     Returns
     -------
     DispatchResult
+
+    Notes
+    -----
+    Replaying a recorded (or synthetic) trace is *open loop*: the frequency does not respond
+    to the dispatch, so the integral action drives ``d`` to a capacity limit whenever the
+    deviation keeps one sign for long, and the saturation and deployment figures are upper
+    bounds of what a closed loop would show. The closed loop (frequency responding to the
+    dispatch) is :mod:`gridminer.dynamics`, which calls :class:`DispatchController`.
     """
     if not isinstance(fleet, Fleet):
         raise ValueError(f"fleet: expected a Fleet, got {type(fleet).__name__}")
