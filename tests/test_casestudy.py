@@ -330,3 +330,21 @@ def test_sweep_over_machine_efficiency_uses_difficulty_and_subsidy(demo_hourly):
     np.testing.assert_allclose(su, su2, rtol=1e-11, atol=1e-7)
     with pytest.raises(ValueError, match="energy_axis"):
         sweep(demo_hourly, dep, [40000.0], [21.5], [50.0], energy_axis="joules")
+
+
+def test_previous_year_out_of_sample_rule(demo_frames):
+    f = demo.synthetic_market(seed=11, start="2020-01-01", end="2022-01-01")
+    h = assemble_hourly(f["ercot_as_prices"], btc_price=f["btc_price"])
+    dep = deployment_rates(h)
+    est = expected_worth(h, Economics(), dep, "out_of_sample", oos_method="same_month_previous_year")
+    y2020 = np.asarray(h["year"] == 2020)
+    assert np.isnan(est.pi_up[y2020]).all()
+    row = np.flatnonzero((h["year"] == 2021) & (h["month"] == 7) & (h["hour"] == 17))[0]
+    cell = (h["year"] == 2020) & (h["month"] == 7) & (h["hour"] == 17)
+    assert est.pi_up[row] == pytest.approx(h.loc[cell, "regup_usd_per_mw"].mean())
+    bt = backtest(h, Economics(), dep, strategies=("month_hour_out_of_sample", "perfect_foresight"),
+                  oos_method="same_month_previous_year")
+    assert (bt.profit.loc[y2020, "month_hour_out_of_sample"] == 0).all()
+    assert bt.information["month_hour_out_of_sample"] == "out_of_sample (same_month_previous_year)"
+    with pytest.raises(ValueError, match="oos_method"):
+        expected_worth(h, Economics(), dep, "out_of_sample", oos_method="oracle")

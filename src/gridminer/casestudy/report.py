@@ -99,7 +99,10 @@ def render_report(results: dict, config: dict, note: str) -> str:
                  f"{_fmt(a.get('capacity_mw'), 1)} MW (results per MW).</li>")
     parts.append("<li>Information sets: <em>in-sample</em> = each (year, month, hour) cell's own data (the paper's analysis, "
                  "not achievable ex ante); <em>out-of-sample</em> = only what is known at the day-ahead offer deadline "
-                 f"(trailing {config.get('window_days')} days of the same hour, last known BTC close).</li>")
+                 + (f"(same month-hour one year earlier for the month-hour rule; trailing {config.get('window_days')} days "
+                    "of the same hour for the risk-aware rule; last known BTC close).</li>"
+                    if config.get("oos_method") == "same_month_previous_year" else
+                    f"(trailing {config.get('window_days')} days of the same hour, last known BTC close).</li>"))
     parts.append("<li>Public-record gaps: ERCOT AS procured quantities and regulation deployments are not in the public "
                  "data used here; cells and figures needing them say so and use the stated deployment assumption.</li>")
     parts.append("</ul>")

@@ -88,6 +88,7 @@ class ReproduceConfig(Config):
     table2_subsidy_btc: float = 6.25
     example_start: str = "2022-06-28"
     example_end: str = "2022-07-03"
+    oos_method: str = Field("trailing_days", description="out-of-sample rule: trailing_days | same_month_previous_year")
     window_days: int = Field(28, ge=1)
     min_days: int = Field(7, ge=1)
     cvar_alpha: float = Field(0.9, gt=0, lt=1)
@@ -99,6 +100,13 @@ class ReproduceConfig(Config):
     def _elec(cls, v):
         if v not in ("flat", "dam"):
             raise ValueError("must be 'flat' or 'dam'")
+        return v
+
+    @field_validator("oos_method")
+    @classmethod
+    def _oos(cls, v):
+        if v not in ("trailing_days", "same_month_previous_year"):
+            raise ValueError("must be 'trailing_days' or 'same_month_previous_year'")
         return v
 
     @field_validator("deployment")
@@ -434,7 +442,7 @@ def run(cfg: ReproduceConfig, out: str | Path, *, console=None, progress: bool =
             if "btc_price" not in missing and len(hourly):
                 bt = backtest(hourly, econ, dep, capacity_mw=cfg.capacity_mw, window_days=cfg.window_days,
                               min_days=cfg.min_days, cvar_alpha=cfg.cvar_alpha, risk_aversion=cfg.risk_aversion,
-                              cvar_step=cfg.cvar_step)
+                              cvar_step=cfg.cvar_step, oos_method=cfg.oos_method)
                 per_year = bt.total_per_mw_year()
                 results["strategies"] = {
                     s: {"label": STRATEGY_LABELS[s], "information": bt.information[s],

@@ -251,6 +251,7 @@ def backtest(
     cvar_alpha: float = 0.9,
     risk_aversion: float = 0.5,
     cvar_step: float = 0.1,
+    oos_method: str = "trailing_days",
 ) -> BacktestResult:
     """Backtest participation strategies hour by hour on realised prices.
 
@@ -271,6 +272,10 @@ def backtest(
         Out-of-sample trailing window [days].
     cvar_alpha, risk_aversion, cvar_step : float
         Risk-aware rule, see :func:`cvar_allocation`.
+    oos_method : {"trailing_days", "same_month_previous_year"}
+        Price expectation of ``month_hour_out_of_sample`` (see
+        :func:`~gridminer.casestudy.worth.expected_worth`). The risk-aware rule always
+        samples the trailing window.
 
     Returns
     -------
@@ -298,9 +303,12 @@ def backtest(
             cu, cd = participation.optimal_capacity(est.w_up, est.w_dn, cap)
             info[s] = "in_sample"
         elif s == "month_hour_out_of_sample":
-            oos = oos or expected_worth(hourly, econ, deployment, "out_of_sample", window_days=window_days, min_days=min_days)
-            cu, cd = participation.optimal_capacity(oos.w_up, oos.w_dn, cap)
-            info[s] = "out_of_sample"
+            est = expected_worth(hourly, econ, deployment, "out_of_sample", window_days=window_days, min_days=min_days,
+                                 oos_method=oos_method)
+            if oos_method == "trailing_days":
+                oos = est
+            cu, cd = participation.optimal_capacity(est.w_up, est.w_dn, cap)
+            info[s] = f"out_of_sample ({oos_method})"
         else:  # risk_aware_cvar
             oos = oos or expected_worth(hourly, econ, deployment, "out_of_sample", window_days=window_days, min_days=min_days)
             su = _trailing_samples(hourly, hourly["regup_usd_per_mw"].to_numpy(float), window_days)
@@ -311,7 +319,7 @@ def backtest(
             a, b = cvar_allocation(su, sd, alpha=cvar_alpha, risk_aversion=risk_aversion, step=cvar_step, min_samples=min_days)
             ok = ~np.isnan(oos.rho)
             cu, cd = np.where(ok, a * cap, 0.0), np.where(ok, b * cap, 0.0)
-            info[s] = "out_of_sample"
+            info[s] = "out_of_sample (trailing_days)"
         c_up[s], c_dn[s] = np.asarray(cu, float), np.asarray(cd, float)
     idx = hourly.index
     profit = pd.DataFrame({s: settle(c_up[s], c_dn[s], wu_r, wd_r) for s in strategies}, index=idx)

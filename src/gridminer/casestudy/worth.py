@@ -198,6 +198,19 @@ def _day_hour_matrix(hourly: pd.DataFrame, values: np.ndarray) -> tuple[pd.DataF
     return pd.DataFrame(mat), di, hours
 
 
+OOS_METHODS = ("trailing_days", "same_month_previous_year")
+
+
+def _previous_year_cell_mean(hourly: pd.DataFrame, values: np.ndarray) -> np.ndarray:
+    """Mean of ``values`` over the (year − 1, month, hour) cell of each row (NaN when absent)."""
+    ids, cells = cell_ids(hourly)
+    means = _cell_mean(np.asarray(values, float), ids, len(cells))
+    key = cells["year"].to_numpy() * 10000 + cells["month"].to_numpy() * 100 + cells["hour"].to_numpy()
+    lookup = pd.Series(means, index=key)
+    prev = (hourly["year"].to_numpy(np.int64) - 1) * 10000 + hourly["month"].to_numpy(np.int64) * 100 + hourly["hour"].to_numpy(np.int64)
+    return lookup.reindex(prev).to_numpy()
+
+
 def trailing_same_hour_mean(
     hourly: pd.DataFrame, values, *, window_days: int = 28, min_days: int = 7, lag_days: int = 1
 ) -> np.ndarray:
@@ -271,6 +284,7 @@ def expected_worth(
     *,
     window_days: int = 28,
     min_days: int = 7,
+    oos_method: str = "trailing_days",
 ) -> WorthEstimate:
     """E[w_up], E[w_dn] for every hour under the chosen information set.
 
@@ -290,6 +304,11 @@ def expected_worth(
     information : {"in_sample", "out_of_sample"}
     window_days, min_days : int
         Out-of-sample trailing window, see :func:`trailing_same_hour_mean`.
+    oos_method : {"trailing_days", "same_month_previous_year"}
+        Out-of-sample price expectation: the trailing same-hour window, or the mean of the
+        same (month, hour) cell one year earlier (known long before the offer; ERCOT fixes
+        its regulation requirements per month-hour a year ahead). Hours whose cell a year
+        earlier has no data get no estimate.
 
     Returns
     -------
@@ -326,9 +345,13 @@ def expected_worth(
             cells,
             ids,
         )
+    check_choice("oos_method", oos_method, OOS_METHODS)
     rho_hat = rate_of_return(hourly, econ, known_at_offer=True, window_days=window_days)
-    epu = trailing_same_hour_mean(hourly, pu, window_days=window_days, min_days=min_days)
-    epd = trailing_same_hour_mean(hourly, pdn, window_days=window_days, min_days=min_days)
+    if oos_method == "trailing_days":
+        epu = trailing_same_hour_mean(hourly, pu, window_days=window_days, min_days=min_days)
+        epd = trailing_same_hour_mean(hourly, pdn, window_days=window_days, min_days=min_days)
+    else:
+        epu, epd = _previous_year_cell_mean(hourly, pu), _previous_year_cell_mean(hourly, pdn)
     wu = np.asarray(participation.worth_up(epu, rho_hat, deployment.expected_up), float)
     wd = np.asarray(participation.worth_dn(epd, rho_hat, deployment.expected_dn), float)
     return WorthEstimate("out_of_sample", wu, wd, epu, epd, rho_hat)
