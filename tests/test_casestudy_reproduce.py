@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import shutil
+import subprocess
 import time
 from html.parser import HTMLParser
 from pathlib import Path
@@ -71,10 +73,16 @@ def _check_outputs(out: Path) -> tuple[dict, str]:
     return results, text
 
 
-def test_demo_end_to_end_is_marked_synthetic(tmp_path):
-    out = tmp_path / "demo"
+@pytest.fixture(scope="module")
+def demo_out(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo") / "out"
     res = CliRunner().invoke(app, ["reproduce", "--demo", "--out", str(out), "--quiet"])
     assert res.exit_code == 0, res.output
+    return out
+
+
+def test_demo_end_to_end_is_marked_synthetic(demo_out):
+    out = demo_out
     results, text = _check_outputs(out)
     assert results["synthetic"] is True
     assert "SYNTHETIC DATA" in text
@@ -176,3 +184,15 @@ def test_config_overrides_reach_the_results(tmp_path):
     assert set(r["strategies"]["never"]["annual_profit_usd_per_mw"]) == {"2020", "2021"}
     saved = load_toml(ReproduceConfig, out / "config.toml")
     assert saved.capacity_mw == 2.5 and saved.start == "2020-07-01" and saved.demo is True
+
+
+@pytest.mark.browser
+def test_report_renders_in_headless_chromium(demo_out, tmp_path):
+    exe = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
+    if exe is None:
+        pytest.skip("headless Chromium not installed")
+    shot = tmp_path / "report.png"
+    subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars", "--window-size=1200,3000",
+                    f"--screenshot={shot}", (demo_out / "report.html").resolve().as_uri()],
+                   check=True, capture_output=True, timeout=120)
+    assert shot.stat().st_size > 100_000  # a page with its figures, not a blank one
