@@ -405,3 +405,33 @@ def test_accumulated_metrics_equal_recomputation_from_paths(rule):
     y = y[(fleet.c_up_mw + fleet.c_dn_mw) > 0]
     assert met["fairness_jain"] == pytest.approx(y.sum() ** 2 / (y.size * (y * y).sum()))
     assert met["deployment_rate_dn"] == pytest.approx(r.energy_dn_mwh.sum() / (fleet.total_c_dn_mw * 3.0))
+
+
+def test_hourly_capacities_equal_separate_runs():
+    rng = np.random.default_rng(31)
+    base = _fleet(rng, 5)
+    cu = rng.uniform(0, 30, (3, 5)).round(1)
+    cd = rng.uniform(0, 30, (3, 5)).round(1)
+    cu[1, 2] = 0.0  # facility 2 offers no Reg-Up in hour 1
+    f = synthetic_frequency(3 * 900, seed=32, sigma_hz=0.03).reshape(3, 900)
+    r = simulate(f, base, "sparse", 120.0, c_up_mw=cu, c_dn_mw=cd)
+    up, dn = r.deployment_rates()
+    e_up_tot = e_dn_tot = 0.0
+    for e in range(3):
+        fe = Fleet(base.name, cu[e], cd[e], base.ramp_up_mw_per_s, base.ramp_dn_mw_per_s)
+        re = simulate(f[e], fe, "sparse", 120.0)
+        np.testing.assert_array_equal(re.d_mw, r.d_mw[e])
+        u, d_ = re.deployment_rates()
+        np.testing.assert_allclose(up[e], u[0], rtol=1e-12)
+        np.testing.assert_allclose(dn[e], d_[0], rtol=1e-12)
+        e_up_tot += re.energy_up_mwh.sum()
+        e_dn_tot += re.energy_dn_mwh.sum()
+    assert up[1, 2] == 0.0 and np.all(r.d_mw[1, :, 2] >= 0)
+    met = r.metrics()
+    # fleet rate: energy over capacity-hours summed over the hours
+    assert met["deployment_rate_up"] == pytest.approx(e_up_tot / cu.sum())
+    assert met["deployment_rate_dn"] == pytest.approx(e_dn_tot / cd.sum())
+    with pytest.raises(ValueError, match=r"c_up_mw: expected shape \(3, 5\)"):
+        simulate(f, base, c_up_mw=np.ones((2, 5)))
+    with pytest.raises(ValueError, match="episode 1"):
+        simulate(f, base, c_up_mw=cu, c_dn_mw=cd, d0_mw=np.where(np.arange(5) == 2, -0.5, 0.0))

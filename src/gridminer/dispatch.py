@@ -345,10 +345,11 @@ def _step_1d(method, delta, d, c_up, c_dn, r_lo, r_hi, x_lo, x_hi, x, perm, key,
 
 
 @njit(cache=True, nogil=True)
-def _run(method, delta, episode, d0, c_up, c_dn, r_lo, r_hi, keep, x_out, d_out,
+def _run(method, delta, episode, d0, c_up_e, c_dn_e, r_lo, r_hi, keep, x_out, d_out,
          sum_x, n_moved, e_up, e_dn, movement, moved_steps, cap_steps):  # pragma: no cover
     """Advance a flat sequence of steps; the dispatch is reset to ``d0`` where ``episode``
-    (non-decreasing ids, (N,)) changes and at the first step.
+    (non-decreasing ids, (N,)) changes and at the first step. Capacities ``c_up_e``,
+    ``c_dn_e`` are (E, m) per episode, or (1, m) for all.
 
     Outputs: ``sum_x`` (N,) and ``n_moved`` (N,) per step; ``e_up``/``e_dn`` (E, m) sums of
     ``min(d, 0)`` / ``max(d, 0)`` over the steps of each episode [MW-steps]; ``movement`` (m,)
@@ -366,6 +367,9 @@ def _run(method, delta, episode, d0, c_up, c_dn, r_lo, r_hi, keep, x_out, d_out,
     prev = -1
     eu = e_up[0]
     ed = e_dn[0]
+    c_up = c_up_e[0]
+    c_dn = c_dn_e[0]
+    per_episode = c_up_e.shape[0] > 1
     for t in range(n):
         e = episode[t]
         if e != prev:
@@ -374,6 +378,9 @@ def _run(method, delta, episode, d0, c_up, c_dn, r_lo, r_hi, keep, x_out, d_out,
             prev = e
             eu = e_up[e]
             ed = e_dn[e]
+            if per_episode:
+                c_up = c_up_e[e]
+                c_dn = c_dn_e[e]
         _step_1d(method, delta[t], d, c_up, c_dn, r_lo, r_hi, x_lo, x_hi, x, perm, key, iwork)
         k = 0
         for i in range(m):  # branch-free so that it vectorises
@@ -780,17 +787,19 @@ class DispatchController:
         return float((self._c_up + self.d_mw).sum()), float((self._c_dn - self.d_mw).sum())
 
 
-def _check_d0(d0_mw, fleet: Fleet) -> np.ndarray:
+def _check_d0(d0_mw, fleet: Fleet, check: bool = True) -> np.ndarray:
     m = len(fleet)
     if d0_mw is None:
         return np.zeros(m)
     d0 = as_float_array("d0_mw", d0_mw)
     d0 = np.array(np.broadcast_to(d0, (m,)), dtype=float)
+    if not check:
+        return d0
     bad = (d0 > fleet.c_dn_mw) | (d0 < -fleet.c_up_mw)
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         raise ValueError(
-            f"d0_mw: facility {fleet.name[i]!r} starts at {d0[i]} MW, outside "
+            f"d0_mw: facility {str(fleet.name[i])!r} starts at {d0[i]} MW, outside "
             f"[-c_up, c_dn] = [{-fleet.c_up_mw[i]}, {fleet.c_dn_mw[i]}]"
         )
     return d0
@@ -845,7 +854,18 @@ class DispatchResult:
     synthetic: bool = False
     episode_steps: np.ndarray | None = None
     index: object = None
+    c_up_episode_mw: np.ndarray | None = None
+    c_dn_episode_mw: np.ndarray | None = None
     extra: dict = field(default_factory=dict)
+
+    def _capacities(self):
+        """Capacities per episode (E, m) (broadcast) and episode lengths [h] (E, 1)."""
+        n_ep = self.energy_up_mwh.shape[0]
+        m = len(self.fleet)
+        cu = self.fleet.c_up_mw[None, :] if self.c_up_episode_mw is None else self.c_up_episode_mw
+        cd = self.fleet.c_dn_mw[None, :] if self.c_dn_episode_mw is None else self.c_dn_episode_mw
+        ep_h = (self.episode_steps * self.step_s / 3600.0)[:, None]
+        return np.broadcast_to(cu, (n_ep, m)), np.broadcast_to(cd, (n_ep, m)), ep_h
 
     @property
     def n_steps(self) -> int:
@@ -869,10 +889,10 @@ class DispatchResult:
     def deployment_rates(self) -> tuple[np.ndarray, np.ndarray]:
         """Per episode and facility ``(eps_up <= 0, eps_dn >= 0)`` = energy / (capacity x hours);
         0 where the capacity is 0. Shape (episodes, m)."""
-        ep_hours = (self.episode_steps * self.step_s / 3600.0)[:, None]
+        cu, cd, ep_hours = self._capacities()
         with np.errstate(divide="ignore", invalid="ignore"):
-            up = np.where(self.fleet.c_up_mw > 0, self.energy_up_mwh / (self.fleet.c_up_mw * ep_hours), 0.0)
-            dn = np.where(self.fleet.c_dn_mw > 0, self.energy_dn_mwh / (self.fleet.c_dn_mw * ep_hours), 0.0)
+            up = np.where(cu > 0, self.energy_up_mwh / (cu * ep_hours), 0.0)
+            dn = np.where(cd > 0, self.energy_dn_mwh / (cd * ep_hours), 0.0)
         return up, dn
 
     def metrics(self) -> dict:
@@ -891,17 +911,20 @@ class DispatchResult:
         f = self.fleet
         e_up = self.energy_up_mwh.sum(axis=0)
         e_dn = self.energy_dn_mwh.sum(axis=0)
-        cap = f.c_up_mw + f.c_dn_mw
+        cu, cd, ep_h = self._capacities()
+        cap_h_up = (cu * ep_h).sum(axis=0)  # capacity-hours [MWh] per facility
+        cap_h_dn = (cd * ep_h).sum(axis=0)
+        cap = cap_h_up + cap_h_dn
         per_cap = np.where(cap > 0, (np.abs(e_up) + e_dn) / np.where(cap > 0, cap, 1.0), 0.0)
         with np.errstate(divide="ignore", invalid="ignore"):
-            rate_up = np.where(f.c_up_mw > 0, e_up / (f.c_up_mw * hours), 0.0)
-            rate_dn = np.where(f.c_dn_mw > 0, e_dn / (f.c_dn_mw * hours), 0.0)
-        tot_up, tot_dn = f.total_c_up_mw, f.total_c_dn_mw
+            rate_up = np.where(cap_h_up > 0, e_up / cap_h_up, 0.0)
+            rate_dn = np.where(cap_h_dn > 0, e_dn / cap_h_dn, 0.0)
+        tot_up, tot_dn = cap_h_up.sum(), cap_h_dn.sum()
         facilities = {}
         for i, name in enumerate(f.name):
             facilities[str(name)] = {
-                "c_up_mw": float(f.c_up_mw[i]),
-                "c_dn_mw": float(f.c_dn_mw[i]),
+                "c_up_mw": float(cap_h_up[i] / hours),  # time average when hourly
+                "c_dn_mw": float(cap_h_dn[i] / hours),
                 "energy_up_mwh": float(e_up[i]),
                 "energy_dn_mwh": float(e_dn[i]),
                 "deployment_rate_up": float(rate_up[i]),
@@ -930,8 +953,8 @@ class DispatchResult:
             "share_saturated": float(sat.mean()),
             "energy_up_mwh": float(e_up.sum()),
             "energy_dn_mwh": float(e_dn.sum()),
-            "deployment_rate_up": float(e_up.sum() / (tot_up * hours)) if tot_up > 0 else 0.0,
-            "deployment_rate_dn": float(e_dn.sum() / (tot_dn * hours)) if tot_dn > 0 else 0.0,
+            "deployment_rate_up": float(e_up.sum() / tot_up) if tot_up > 0 else 0.0,
+            "deployment_rate_dn": float(e_dn.sum() / tot_dn) if tot_dn > 0 else 0.0,
             "facilities_moved_mean": float(self.n_moved.mean()),
             "facilities_moved_max": int(self.n_moved.max()),
             "movement_mw": float(self.movement_mw.sum()),
@@ -981,8 +1004,8 @@ def _episodes(f, episode_id):
 
 def simulate(frequency_hz, fleet: Fleet, method: str = "equitable", beta_mw_per_hz: float | None = None,
              f_lo_hz: float = 60.0, f_hi_hz: float = 60.0, step_s: float = STEP_S, *,
-             d0_mw=None, episode_id=None, keep_paths: bool | None = None, synthetic: bool = False,
-             progress=None) -> DispatchResult:
+             d0_mw=None, episode_id=None, c_up_mw=None, c_dn_mw=None, keep_paths: bool | None = None,
+             synthetic: bool = False, progress=None) -> DispatchResult:
     """Run the dispatch over a frequency trace, many independent episodes at once.
 
     Parameters
@@ -1005,6 +1028,10 @@ def simulate(frequency_hz, fleet: Fleet, method: str = "equitable", beta_mw_per_
         Dispatch at each episode start [MW] (default 0).
     episode_id : array_like (T,), optional
         Episode label of each step of a 1-D trace (contiguous runs).
+    c_up_mw, c_dn_mw : array_like (episodes, m), optional
+        Cleared capacities per episode (hour) [MW], overriding the fleet's (which are then
+        only the names and ramp rates); e.g. the hourly day-ahead awards. ``d0`` must lie
+        within every episode's capacities.
     keep_paths : bool, optional
         Keep ``x`` and ``d`` for every step and facility (memory ``16 * steps * m`` bytes).
         Default: keep when ``steps * m <= 25e6``. Metrics never need them.
@@ -1040,7 +1067,14 @@ def simulate(frequency_hz, fleet: Fleet, method: str = "equitable", beta_mw_per_
     m = len(fleet)
     if keep_paths is None:
         keep_paths = n * m <= _KEEP_LIMIT
-    d0 = _check_d0(d0_mw, fleet)
+    d0 = _check_d0(d0_mw, fleet, check=False)  # checked against each episode's capacities below
+    c_up_e = _episode_capacity("c_up_mw", c_up_mw, fleet.c_up_mw, n_ep, m)
+    c_dn_e = _episode_capacity("c_dn_mw", c_dn_mw, fleet.c_dn_mw, n_ep, m)
+    bad = (d0 > c_dn_e) | (d0 < -c_up_e)
+    if bad.any():
+        e, i = np.argwhere(bad)[0]
+        raise ValueError(f"d0_mw: facility {str(fleet.name[i])!r} starts at {d0[i]} MW, outside its capacities "
+                         f"[{-c_up_e[e, i]}, {c_dn_e[e, i]}] in episode {e}")
     r_lo, r_hi = fleet.ramp_bounds(step)
     x_out = np.zeros((n, m) if keep_paths else (1, 1))
     d_out = np.zeros((n, m) if keep_paths else (1, 1))
@@ -1051,8 +1085,7 @@ def simulate(frequency_hz, fleet: Fleet, method: str = "equitable", beta_mw_per_
     movement = np.zeros(m)
     moved_steps = np.zeros(m, dtype=np.int64)
     cap_steps = np.zeros(m, dtype=np.int64)
-    args = (np.ascontiguousarray(fleet.c_up_mw), np.ascontiguousarray(fleet.c_dn_mw),
-            np.ascontiguousarray(r_lo), np.ascontiguousarray(r_hi))
+    args = (c_up_e, c_dn_e, np.ascontiguousarray(r_lo), np.ascontiguousarray(r_hi))
     code = _METHOD_CODE[method]
     # chunk boundaries at episode starts
     starts = np.flatnonzero(np.concatenate([[True], ep[1:] != ep[:-1]]))
@@ -1085,7 +1118,20 @@ def simulate(frequency_hz, fleet: Fleet, method: str = "equitable", beta_mw_per_
         x_mw=shaped(x_out, (m,)) if keep_paths else None,
         d_mw=shaped(d_out, (m,)) if keep_paths else None,
         synthetic=synthetic, episode_steps=np.bincount(ep, minlength=n_ep), index=index,
+        c_up_episode_mw=c_up_e, c_dn_episode_mw=c_dn_e,
     )
+
+
+def _episode_capacity(name, value, default, n_ep, m):
+    """Capacities as a C-contiguous (1, m) or (episodes, m) array."""
+    if value is None:
+        return np.ascontiguousarray(default, dtype=float).reshape(1, m)
+    arr = as_float_array(name, value, nonnegative=True)
+    if arr.shape == (m,):
+        return np.ascontiguousarray(arr).reshape(1, m)
+    if arr.shape != (n_ep, m):
+        raise ValueError(f"{name}: expected shape ({n_ep}, {m}) (episodes, facilities) or ({m},), got {arr.shape}")
+    return np.ascontiguousarray(arr)
 
 
 # ---------------------------------------------------------------------------------------
