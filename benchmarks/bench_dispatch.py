@@ -180,7 +180,7 @@ def main(argv=None) -> None:
         n_ep = int(max(1, min(HOURS_PER_YEAR, hours_needed, case_budget // (m * T))))
         f = freq[:n_ep]
         for meth in dsp.METHODS:
-            wall, res = timed(lambda: dsp.simulate(f, fleet, meth, beta, keep_paths=False))
+            wall, _ = timed(lambda f=f, fleet=fleet, meth=meth, beta=beta: dsp.simulate(f, fleet, meth, beta, keep_paths=False))
             fs = n_ep * T * m
             per_step_us = wall / (n_ep * T) * 1e6
             lp_s, worst = lp_per_step_s(fleet, freq[0], meth, beta, n_lp if m <= 1000 else max(3, n_lp // 5), rng)
@@ -204,8 +204,8 @@ def main(argv=None) -> None:
         delta = dsp.required_change_mw(f, beta)
         arrs = [np.ascontiguousarray(a) for a in (fleet.c_up_mw, fleet.c_dn_mw, *fleet.ramp_bounds())]
         _run_kept(delta[:1, :5], *arrs)
-        w_sel, tot_kept = timed(lambda: _run_kept(delta, *arrs))
-        w_sort, tot_sort = timed(lambda: _run_sort(delta, *arrs))
+        w_sel, tot_kept = timed(lambda delta=delta, arrs=arrs: _run_kept(delta, *arrs))
+        w_sort, tot_sort = timed(lambda delta=delta, arrs=arrs: _run_sort(delta, *arrs))
         assert abs(tot_kept - tot_sort) <= 1e-9 * max(1.0, abs(tot_sort)), "kept order and argsort disagree"
         steps = n_ep * T
         print(f"| {m} | {w_sel / steps * 1e6:.3g} | {w_sort / steps * 1e6:.3g} | {w_sort / w_sel:.2f}x |")
@@ -222,7 +222,7 @@ def main(argv=None) -> None:
         c.reset()
         n = 2000 if m <= 1000 else 300
         fr = freq[0]
-        wall, _ = timed(lambda: [c.step(v) for v in fr[:n]])
+        wall, _ = timed(lambda c=c, fr=fr, n=n: [c.step(v) for v in fr[:n]])
         print(f"| {m} | {meth} | {wall / n * 1e6:.3g} | {per_step_us:.3g} | {wall / n * 1e6 / per_step_us:.1f}x |")
 
     # linear scaling summary

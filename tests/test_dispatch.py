@@ -350,7 +350,7 @@ def test_series_input_splits_clock_hours_and_chunks_agree(monkeypatch):
         np.testing.assert_array_equal(part.d_mw, r.d_mw[a:b])
         np.testing.assert_allclose(part.energy_dn_mwh[0], r.energy_dn_mwh[e], rtol=1e-12)
     # deployment rates divide by each episode's own length
-    up, dn = r.deployment_rates()
+    _up, dn = r.deployment_rates()
     np.testing.assert_allclose(dn[2], r.energy_dn_mwh[2] / np.where(fleet.c_dn_mw > 0, fleet.c_dn_mw, 1)
                                / (100 * 4 / 3600) * (fleet.c_dn_mw > 0))
     # chunked execution with progress reports gives identical results

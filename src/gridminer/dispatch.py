@@ -45,6 +45,7 @@ Defaults
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -627,7 +628,7 @@ class Fleet:
         return self.name.size
 
     @classmethod
-    def from_frame(cls, df, source: str = "facility table") -> "Fleet":
+    def from_frame(cls, df, source: str = "facility table") -> Fleet:
         """Build from a table with columns ``name, c_up_mw, c_dn_mw, ramp_up_mw_per_s,
         ramp_dn_mw_per_s`` (see :func:`gridminer.data.traces.read_facilities`).
 
@@ -664,7 +665,7 @@ def validate_facility_frame(df, source: str = "facility table", where=None) -> N
     non-numeric, non-finite or negative capacities and ramp rates.
     """
     if where is None:
-        where = lambda i: f"row {int(i) + 1}"  # noqa: E731
+        where = lambda i: f"row {int(i) + 1}"
     missing = [c for c in FLEET_COLUMNS if c not in df.columns]
     if missing:
         raise ValueError(
@@ -1097,7 +1098,7 @@ def simulate(frequency_hz, fleet: Fleet, method: str = "equitable", beta_mw_per_
     bounds.append(n)
     if progress is None:
         bounds = [0, n]
-    for a, b in zip(bounds[:-1], bounds[1:]):
+    for a, b in itertools.pairwise(bounds):
         xs = x_out[a:b] if keep_paths else x_out
         ds = d_out[a:b] if keep_paths else d_out
         _run(code, delta[a:b], ep[a:b], d0, *args, bool(keep_paths), xs, ds,

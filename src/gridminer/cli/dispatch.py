@@ -43,7 +43,6 @@ def dispatch(
     as_json: bool = typer.Option(False, "--json", help="Print the metrics as JSON on stdout."),
 ) -> None:
     """Dispatch regulation over a fleet every 4 s (integral droop, equitable or sparse allocation)."""
-    import numpy as np
     import pandas as pd
 
     from gridminer import dispatch as dsp
@@ -57,7 +56,7 @@ def dispatch(
         synthetic = frequency is None
         if synthetic:
             syn = dsp.SyntheticFrequencyConfig(hours=synthetic_hours, seed=seed, sigma_hz=sigma_hz, tau_s=tau_s, f0_hz=nominal_hz)
-            n = int(round(synthetic_hours * 3600 / dsp.STEP_S))
+            n = round(synthetic_hours * 3600 / dsp.STEP_S)
             if n < 1:
                 raise ValueError(f"--synthetic-hours: must give at least one 4-s step, got {synthetic_hours}")
             values = dsp.synthetic_frequency(n, dsp.STEP_S, sigma_hz, tau_s, seed, nominal_hz)
@@ -175,7 +174,7 @@ def _figure(path: Path, trace, fleet, beta, f_lo, f_hi, plot_hours, synthetic, m
     import matplotlib.pyplot as plt
     import numpy as np
 
-    k = max(1, min(trace.size, int(round(plot_hours * 3600 / dsp.STEP_S))))
+    k = max(1, min(trace.size, round(plot_hours * 3600 / dsp.STEP_S)))
     window = trace.iloc[:k]
     t_h = (window.index - window.index[0]).total_seconds() / 3600.0
     order = np.argsort(-(fleet.c_up_mw + fleet.c_dn_mw), kind="stable")[:_PLOT_FACILITIES]

@@ -18,7 +18,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from gridminer.data._common import DataFormatError, read_csv_text, require_columns, to_float
+from gridminer.data._common import (
+    DataFormatError,
+    read_csv_text,
+    require_columns,
+    to_float,
+)
 
 __all__ = ["read_frequency_trace", "read_facilities", "GAP_POLICIES"]
 
@@ -161,7 +166,7 @@ def read_frequency_trace(path, *, step_s: float = 4.0, gaps: str = "error", tz: 
     if native > step_s * (1 + 1e-9):
         raise DataFormatError(name, f"sampling step {native:g} s (median) is longer than the {step_s:g}-s dispatch "
                               "step; the trace cannot be used for 4-s dispatch")
-    step_ns = int(round(step_s * 1e9))
+    step_ns = round(step_s * 1e9)
     gap_idx = np.flatnonzero(dif > (1.0 + max_jitter) * step_ns)
     gap_list = [(ts[i], ts[i + 1], float(dif[i]) / 1e9) for i in gap_idx]
     if gap_list and gaps == "error":
@@ -246,7 +251,7 @@ def read_facilities(path) -> pd.DataFrame:
             if extra:
                 raise DataFormatError(name, f"unknown key(s) {extra}; expected {list(FLEET_COLUMNS)}", row=f"facility {k}")
         df = pd.DataFrame(entries, columns=list(FLEET_COLUMNS))
-        where = lambda i: f"facility {int(i) + 1}"  # noqa: E731
+        where = lambda i: f"facility {int(i) + 1}"
     else:
         df, where = _read_table(path, "facility table", ("csv",))
         require_columns(name, df.columns, FLEET_COLUMNS, "facility table")
