@@ -211,7 +211,7 @@ def _order(bound, sign, perm, key, iwork):  # pragma: no cover - compiled
             else:
                 hi = mid
         pos[c] = lo
-    if nc > 16:
+    if nc > 64:
         pos[:nc] = np.sort(pos[:nc])
     else:
         for c in range(1, nc):  # insertion sort (few)
@@ -235,7 +235,7 @@ def _order(bound, sign, perm, key, iwork):  # pragma: no cover - compiled
     for c in range(nc):
         i = chg[c]
         key[i] = sign * bound[i]
-    if nc > 16:  # chg is in index order, so a stable sort on -key breaks ties by index
+    if nc > 64:  # chg is in index order, so a stable sort on -key breaks ties by index
         sub = chg[:nc].copy()
         neg = np.empty(nc)
         for c in range(nc):
