@@ -13,7 +13,6 @@ import pandas as pd
 from gridminer import mining, participation
 from gridminer.casestudy.deployment import DeploymentRates
 from gridminer.casestudy.market import PRODUCTS, select_period
-from gridminer.casestudy.strategies import realised_worth
 from gridminer.casestudy.worth import Economics, choice_grid, expected_worth
 
 __all__ = [
@@ -182,7 +181,11 @@ def potential_profit(hourly: pd.DataFrame, econ: Economics, deployment: Deployme
         ``share_positive``, ``mean_usd_per_mw`` (all hours), ``mean_positive_usd_per_mw``,
         ``median_positive_usd_per_mw``.
     """
-    wu, wd, _ = realised_worth(hourly, econ, deployment)
+    from gridminer.casestudy.worth import rate_of_return
+
+    rho = rate_of_return(hourly, econ)
+    wu = participation.worth_up(hourly["regup_usd_per_mw"].to_numpy(float), rho, deployment.expected_up)
+    wd = participation.worth_dn(hourly["regdn_usd_per_mw"].to_numpy(float), rho, deployment.expected_dn)
     r = np.asarray(participation.max_reward(wu, wd, 1.0), float)
     cut = pd.Timestamp(split).tz_localize("America/Chicago")
     before = hourly.index < cut
