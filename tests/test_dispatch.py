@@ -3,6 +3,8 @@ pseudo_optimization, Propositions 1-3): hand-checked cases, properties, referenc
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
@@ -23,7 +25,9 @@ from gridminer.dispatch import (
 )
 from gridminer.reference import dispatch_step_lp
 
-SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# GRIDMINER_HYPOTHESIS_EXAMPLES=5000 for a longer search than the default 150
+SETTINGS = settings(max_examples=int(os.environ.get("GRIDMINER_HYPOTHESIS_EXAMPLES", "150")), deadline=None,
+                    suppress_health_check=[HealthCheck.too_slow])
 
 
 # ----------------------------------------------------------------------------- hand cases
@@ -264,11 +268,12 @@ def _check_common(x, d, x_lo, x_hi, delta, fleet):
     assert not ((x > 0).any() and (x < 0).any()), "Proposition 1 violated"
     scale = max(1.0, abs(delta))
     s_lo, s_hi = x_lo.sum(), x_hi.sum()
-    if s_lo <= delta <= s_hi:
+    edge = 1e-12 * max(scale, abs(s_lo), abs(s_hi))  # sums in another order differ by rounding
+    if s_lo - edge <= delta <= s_hi + edge:  # sufficient resources: exact tracking
         assert abs(x.sum() - delta) <= 1e-9 * scale
-    elif delta > s_hi:
+    if delta > s_hi + edge:  # insufficient: everyone at the bound
         np.testing.assert_array_equal(x, x_hi)
-    else:
+    elif delta < s_lo - edge:
         np.testing.assert_array_equal(x, x_lo)
 
 

@@ -276,11 +276,15 @@ def _sparse_side(delta, bound, sign, x, perm, key, iwork):  # pragma: no cover -
     ``a = sign*bound`` descending, ties lower index first), moving each fully until ``need =
     sign*delta`` is met, the last one by the remainder; everyone else 0. When the walk runs
     out of headroom every facility is at its bound (insufficient resources)."""
-    _order(bound, sign, perm, key, iwork)
     m = x.shape[0]
+    need = sign * delta
+    if need >= sign * _sum(bound):  # insufficient (or exactly sufficient): all at the bound
+        for i in range(m):
+            x[i] = bound[i]
+        return
+    _order(bound, sign, perm, key, iwork)
     for i in range(m):
         x[i] = 0.0
-    need = sign * delta
     acc = 0.0
     for j in range(m):
         i = perm[j]
