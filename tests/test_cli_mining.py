@@ -34,3 +34,15 @@ def test_bad_input_exit_code_and_message():
     r = runner.invoke(app, ["mining", "energy-per-btc", "--efficiency-j-per-th", "21.5", "--difficulty", "-3"])
     assert r.exit_code == 2
     assert "difficulty" in r.output
+
+
+def test_error_text_with_brackets_is_printed_verbatim():
+    # a message holding rich-markup-like text ("[/MW]") must not crash the error printer
+    import typer
+
+    from gridminer.cli._common import user_errors
+
+    with pytest.raises(typer.Exit) as exc:
+        with user_errors():
+            raise ValueError("price [/MW] is odd")
+    assert exc.value.exit_code == 2

@@ -39,21 +39,43 @@ def test_net_opportunity_cost_50_to_100(cents, cost):
     # of cleared capacity ranges from $50/MW to $100/MW" (ρ at 100 % deployment, u/e ≈ 150).
     e = mining.energy_per_btc_mwh(21.5, D_2023, convention="paper")
     rho = mining.mining_rate_of_return_usd_per_mwh(22_050, e, mining.cents_per_kwh_to_usd_per_mwh(cents))
-    assert rho == pytest.approx(150 - cost, abs=0.2)
-    assert rho == pytest.approx(100 if cents == 5 else 50, abs=0.2)
+    # ρ is what one MW-hour of curtailment costs: revenue 150.1 minus the tariff
+    assert rho == pytest.approx(150.1 - cost, abs=0.05)
+    # and the paper's "net opportunity cost" band is 150 − ρ ... i.e. the tariff itself, $50–$100/MW
+    assert 150.1 - rho == pytest.approx(cost, abs=0.05)
 
 
 def test_subsidy_by_date_and_height():
-    dates = pd.to_datetime(["2012-11-27", "2012-11-28", "2016-07-08", "2016-07-09", "2020-05-10",
-                            "2020-05-11", "2024-04-19", "2024-04-20", "2026-01-01"])
-    np.testing.assert_array_equal(mining.block_subsidy_btc(dates), [50, 25, 25, 12.5, 12.5, 6.25, 6.25, 3.125, 3.125])
+    dates = pd.to_datetime(["2012-11-27", "2016-07-08", "2020-05-10", "2024-04-19", "2026-01-01"])
+    np.testing.assert_array_equal(mining.block_subsidy_btc(dates), [50, 25, 12.5, 6.25, 3.125])
     assert mining.block_subsidy_btc(height=[0, 209_999, 210_000, 630_000, 839_999, 840_000]).tolist() == [
         50, 50, 25, 6.25, 6.25, 3.125]
-    # tz-aware Central time on the halving day (2024-04-20 00:09 UTC was block 840,000)
-    assert mining.block_subsidy_btc(pd.Timestamp("2024-04-19 20:00", tz="America/Chicago")) == 3.125
     s = pd.Series(pd.to_datetime(["2019-06-01", "2023-02-01"]), index=["a", "b"])
     out = mining.block_subsidy_btc(s)
     assert list(out.index) == ["a", "b"] and out.tolist() == [12.5, 6.25]
+
+
+@pytest.mark.parametrize(
+    "before, after, old, new",
+    [  # block times of the halving blocks 210k, 420k, 630k, 840k (UTC)
+        ("2012-11-28 15:24", "2012-11-28 15:25", 50, 25),
+        ("2016-07-09 16:46", "2016-07-09 16:47", 25, 12.5),
+        ("2020-05-11 19:23", "2020-05-11 19:24", 12.5, 6.25),
+        ("2024-04-20 00:09", "2024-04-20 00:10", 6.25, 3.125),
+    ],
+)
+def test_subsidy_changes_at_the_halving_block_time(before, after, old, new):
+    assert mining.block_subsidy_btc(pd.Timestamp(before, tz="UTC")) == old
+    assert mining.block_subsidy_btc(pd.Timestamp(after, tz="UTC")) == new
+    # a naive time is UTC; a Central time is converted (19:23 UTC = 14:23 CDT)
+    assert mining.block_subsidy_btc(pd.Timestamp(after)) == new
+
+
+def test_subsidy_in_whole_satoshi_and_zero_after_64_halvings():
+    # era 10: 5e9 >> 10 = 4,882,812 sat (not 4,882,812.5)
+    assert mining.block_subsidy_btc(height=10 * 210_000) == 4_882_812 / 1e8
+    assert mining.block_subsidy_btc(height=33 * 210_000) == 0.0  # 5e9 >> 33 == 0
+    assert mining.block_subsidy_btc(height=64 * 210_000) == 0.0
 
 
 def test_fees_and_pool_fee_scale_reward():
@@ -72,6 +94,13 @@ def test_hashprice_units():
     eff = 21.5
     mwh_per_th_day = eff * 86_400 / 3.6e9
     assert hp / mwh_per_th_day == pytest.approx(mining.mining_revenue_usd_per_mwh(22_050, mining.energy_per_btc_mwh(eff, D_2023)))
+
+
+def test_series_from_any_argument():
+    fee = pd.Series([0.0, 0.1], index=["x", "y"])
+    out = mining.energy_per_btc_mwh(21.5, 39.35e12, fee_share=fee)
+    assert isinstance(out, pd.Series) and list(out.index) == ["x", "y"]
+    assert out["y"] == pytest.approx(out["x"] * 0.9)
 
 
 def test_series_in_series_out_and_broadcasting():

@@ -87,8 +87,12 @@ def test_vectorised_over_hours_and_scenarios():
     rho = np.linspace(-20, 200, 7)[None, :]
     w = P.worth_up(pi_up, rho, -0.16)
     assert w.shape == (24, 7)
-    r = P.max_reward(w, P.worth_dn(pi_up / 2, rho, 0.25), 10.0)
-    assert r.shape == (24, 7) and (r >= 0).all()
+    wd = P.worth_dn(pi_up / 2, rho, 0.25)
+    r = P.max_reward(w, wd, 10.0)
+    assert r.shape == (24, 7)
+    # each cell equals the scalar call (broadcasting did not mix hours and scenarios)
+    for i, j in [(0, 0), (5, 3), (23, 6)]:
+        assert r[i, j] == P.max_reward(float(w[i, j]), float(wd[i, j]), 10.0)
     o = P.Offer(w, -np.ones_like(w), 10.0)
     assert set(np.unique(o.labels())) <= {"Reg-Up", "neither"}
 
@@ -109,3 +113,16 @@ def test_vectorised_over_hours_and_scenarios():
 def test_bad_input_names_argument(call, name):
     with pytest.raises(ValueError, match=name):
         call()
+
+
+def test_series_inputs_keep_their_index():
+    import pandas as pd
+
+    idx = pd.date_range("2022-06-01", periods=3, freq="h", tz="UTC")
+    cap = pd.Series([10.0, 5.0, 0.0], index=idx)
+    r = P.max_reward(3.0, 1.0, cap)
+    assert isinstance(r, pd.Series) and r.index.equals(idx) and r.tolist() == [30.0, 15.0, 0.0]
+    rho = pd.Series([50.0, -10.0, 0.0], index=idx)
+    net = P.net_reward_usd(20.0, 8.0, rho, -0.16, 0.25, 10.0, 10.0, 0.0)
+    assert isinstance(net, pd.Series)
+    assert net.iloc[1] == pytest.approx(20 * 10 + (-10) * 10 + (-10) * (-0.16) * 10)

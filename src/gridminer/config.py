@@ -9,6 +9,8 @@ so a result can always be regenerated from what sits next to it.
 
 from __future__ import annotations
 
+import os
+import tempfile
 import tomllib
 from pathlib import Path
 from typing import TypeVar
@@ -60,14 +62,27 @@ def _drop_none(obj):
     if isinstance(obj, dict):
         return {k: _drop_none(v) for k, v in obj.items() if v is not None}
     if isinstance(obj, list):
-        return [_drop_none(v) for v in obj]
+        return [_drop_none(v) for v in obj if v is not None]
     return obj
 
 
 def save_toml(config: Config, path: str | Path) -> Path:
-    """Write the resolved ``config`` to ``path`` as TOML (``None`` values are omitted)."""
+    """Write the resolved ``config`` to ``path`` as TOML (``None`` values are omitted).
+
+    The file is written to a temporary sibling and moved into place, so a crash never leaves
+    a half-written configuration beside a run's outputs.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    data = _drop_none(config.model_dump(mode="json"))
-    path.write_text(tomli_w.dumps(data), encoding="utf-8")
+    text = tomli_w.dumps(_drop_none(config.model_dump(mode="json")))
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
     return path

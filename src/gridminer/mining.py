@@ -21,8 +21,9 @@ convention (``convention="paper"``), kept so Table II reproduces (147 and 202 MW
 21.5 and 29.5 J/TH at D = 39.35e12 and 6.25 BTC/block); the exact values are 161.5 and
 221.6 MWh/BTC.
 
-Block subsidy. 50 BTC halved every 210,000 blocks. By date the known halvings are used
-(2012-11-28, 2016-07-09, 2020-05-11, 2024-04-20, UTC); the next halving (~2028, block
+Block subsidy. 50 BTC halved every 210,000 blocks (in whole satoshi: ``5e9 >> era``). By
+date the time stamps of the known halving blocks are used (2012-11-28 15:24, 2016-07-09
+16:46, 2020-05-11 19:23, 2024-04-20 00:09 UTC); the next halving (~2028, block
 1,050,000) has no date yet, so dates after 2024-04-20 get 3.125 BTC and callers that need
 later dates should pass a height.
 
@@ -61,12 +62,13 @@ __all__ = [
 J_PER_MWH = 3.6e9
 #: Blocks between subsidy halvings.
 HALVING_INTERVAL_BLOCKS = 210_000
-#: Dates (UTC) on which the block subsidy halved, with the subsidy in force from then on [BTC].
+#: Block time stamps (UTC) of the halving blocks 210,000 / 420,000 / 630,000 / 840,000, with the
+#: subsidy in force from then on [BTC].
 HALVINGS_UTC = (
-    (pd.Timestamp("2012-11-28", tz="UTC"), 25.0),
-    (pd.Timestamp("2016-07-09", tz="UTC"), 12.5),
-    (pd.Timestamp("2020-05-11", tz="UTC"), 6.25),
-    (pd.Timestamp("2024-04-20", tz="UTC"), 3.125),
+    (pd.Timestamp("2012-11-28 15:24:38", tz="UTC"), 25.0),
+    (pd.Timestamp("2016-07-09 16:46:13", tz="UTC"), 12.5),
+    (pd.Timestamp("2020-05-11 19:23:43", tz="UTC"), 6.25),
+    (pd.Timestamp("2024-04-20 00:09:27", tz="UTC"), 3.125),
 )
 _CONVENTIONS = ("exact", "paper")
 _SECONDS_PER_DAY = 86_400.0
@@ -129,8 +131,9 @@ def block_subsidy_btc(when=None, *, height=None):
         h = as_float_array("height", height, nonnegative=True)
         if np.any(h != np.floor(h)):
             raise ValueError("height: must be whole block numbers")
-        era = np.floor(h / HALVING_INTERVAL_BLOCKS)
-        sub = np.where(era < 64, 50.0 / 2.0**np.minimum(era, 63), 0.0)
+        era = np.minimum(np.floor(h / HALVING_INTERVAL_BLOCKS), 64).astype(np.int64)
+        satoshi = np.right_shift(np.int64(5_000_000_000), np.minimum(era, 63))
+        sub = np.where(era < 64, satoshi, 0) / 1e8
         return _wrap(sub, height)
     scalar = np.ndim(when) == 0 and not isinstance(when, (pd.Series, pd.Index))
     try:
@@ -221,7 +224,7 @@ def energy_per_btc_mwh(
     if np.any(reward <= 0):
         raise ValueError("subsidy_btc: must be > 0 (no reward means no energy per BTC)")
     e = eff * th / J_PER_MWH / reward
-    return _wrap(e, efficiency_j_per_th, difficulty, subsidy_btc)
+    return _wrap(e, efficiency_j_per_th, difficulty, subsidy_btc, fee_share, pool_fee)
 
 
 def mining_revenue_usd_per_mwh(btc_price_usd, energy_per_btc_mwh):
@@ -294,13 +297,29 @@ def hashprice_usd_per_th_day(
     u = as_float_array("btc_price_usd", btc_price_usd, nonnegative=True)
     th = np.asarray(expected_hashes_per_block_th(difficulty, convention))
     reward = np.asarray(btc_per_block(subsidy_btc, fee_share, pool_fee), dtype=float)
-    return _wrap(_SECONDS_PER_DAY / th * reward * u, btc_price_usd, difficulty, subsidy_btc)
+    return _wrap(_SECONDS_PER_DAY / th * reward * u, btc_price_usd, difficulty, subsidy_btc, fee_share, pool_fee)
 
 
-def hashprice_usd_per_ph_day(*args, **kwargs):
-    """Hashprice in [$/(PH/s)/day] (1,000 × :func:`hashprice_usd_per_th_day`), the unit quoted by pools."""
-    out = hashprice_usd_per_th_day(*args, **kwargs)
-    return out * 1000.0
+def hashprice_usd_per_ph_day(
+    btc_price_usd, difficulty, subsidy_btc=6.25, fee_share=0.0, pool_fee=0.0, convention: str = "exact"
+):
+    """Hashprice in [$/(PH/s)/day], the unit quoted by pools: 1,000 × :func:`hashprice_usd_per_th_day`.
+
+    Parameters
+    ----------
+    btc_price_usd : array_like
+        [$/BTC].
+    difficulty : array_like
+        Network difficulty D [-].
+    subsidy_btc, fee_share, pool_fee, convention
+        As in :func:`energy_per_btc_mwh`.
+
+    Returns
+    -------
+    float or array or Series
+        [$/PH/day].
+    """
+    return hashprice_usd_per_th_day(btc_price_usd, difficulty, subsidy_btc, fee_share, pool_fee, convention) * 1000.0
 
 
 def cents_per_kwh_to_usd_per_mwh(price_cents_per_kwh):

@@ -95,7 +95,7 @@ def reward_dam_usd(pi_up_usd_per_mw, pi_dn_usd_per_mw, c_up_mw, c_dn_mw):
     pu = as_float_array("pi_up_usd_per_mw", pi_up_usd_per_mw)
     pd_ = as_float_array("pi_dn_usd_per_mw", pi_dn_usd_per_mw)
     cu, cd, _ = _capacities(c_up_mw, c_dn_mw)
-    return _wrap(pu * cu + pd_ * cd, pi_up_usd_per_mw, c_up_mw)
+    return _wrap(pu * cu + pd_ * cd, pi_up_usd_per_mw, pi_dn_usd_per_mw, c_up_mw, c_dn_mw)
 
 
 def reward_base_usd(rho_usd_per_mwh, capacity_mw, c_up_mw, c_dn_mw):
@@ -114,7 +114,7 @@ def reward_base_usd(rho_usd_per_mwh, capacity_mw, c_up_mw, c_dn_mw):
     """
     rho = as_float_array("rho_usd_per_mwh", rho_usd_per_mwh)
     cu, cd, cap = _capacities(c_up_mw, c_dn_mw, capacity_mw)
-    return _wrap(np.where(rho >= 0, rho * (cap - cd), rho * cu), rho_usd_per_mwh, c_up_mw)
+    return _wrap(np.where(rho >= 0, rho * (cap - cd), rho * cu), rho_usd_per_mwh, capacity_mw, c_up_mw, c_dn_mw)
 
 
 def reward_regulation_usd(rho_usd_per_mwh, eps_up, eps_dn, c_up_mw, c_dn_mw):
@@ -134,7 +134,7 @@ def reward_regulation_usd(rho_usd_per_mwh, eps_up, eps_dn, c_up_mw, c_dn_mw):
     rho = as_float_array("rho_usd_per_mwh", rho_usd_per_mwh)
     eu, ed = _rates(eps_up, eps_dn)
     cu, cd, _ = _capacities(c_up_mw, c_dn_mw)
-    return _wrap(rho * (eu * cu + ed * cd), rho_usd_per_mwh, c_up_mw)
+    return _wrap(rho * (eu * cu + ed * cd), rho_usd_per_mwh, eps_up, eps_dn, c_up_mw, c_dn_mw)
 
 
 def net_reward_usd(pi_up_usd_per_mw, pi_dn_usd_per_mw, rho_usd_per_mwh, eps_up, eps_dn, capacity_mw, c_up_mw, c_dn_mw):
@@ -142,11 +142,12 @@ def net_reward_usd(pi_up_usd_per_mw, pi_dn_usd_per_mw, rho_usd_per_mwh, eps_up, 
 
     Equal to ``w_up c_up + w_dn c_dn + C max(ρ, 0)``; see the module docstring.
     """
-    return (
+    total = (
         np.asarray(reward_dam_usd(pi_up_usd_per_mw, pi_dn_usd_per_mw, c_up_mw, c_dn_mw))
         + np.asarray(reward_base_usd(rho_usd_per_mwh, capacity_mw, c_up_mw, c_dn_mw))
         + np.asarray(reward_regulation_usd(rho_usd_per_mwh, eps_up, eps_dn, c_up_mw, c_dn_mw))
     )
+    return _wrap(total, pi_up_usd_per_mw, pi_dn_usd_per_mw, rho_usd_per_mwh, eps_up, eps_dn, capacity_mw, c_up_mw, c_dn_mw)
 
 
 def worth_up(pi_up_usd_per_mw, rho_usd_per_mwh, eps_up):
@@ -291,7 +292,7 @@ def max_reward(w_up, w_dn, capacity_mw):
     NaN worths count as "no opportunity".
     """
     reward = decide(w_up, w_dn, capacity_mw)[3]
-    return _wrap(reward, w_up, w_dn)
+    return _wrap(reward, w_up, w_dn, capacity_mw)
 
 
 class Offer:

@@ -47,5 +47,7 @@ def user_errors():
     try:
         yield
     except (ValueError, FileNotFoundError, KeyError) as exc:
-        console.print(f"[bold red]error:[/] {exc}", highlight=False, markup=True)
+        from rich.markup import escape
+
+        console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False)
         raise typer.Exit(code=2) from exc

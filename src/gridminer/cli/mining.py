@@ -90,7 +90,7 @@ def machines_cmd(
         )
         rev = mining.mining_revenue_usd_per_mwh(btc_price_usd, e)
         lam = mining.cents_per_kwh_to_usd_per_mwh(electricity_cents_per_kwh)
-        rho = rev - lam
+        rho = mining.mining_rate_of_return_usd_per_mwh(btc_price_usd, e, lam)
     rows = [
         {
             "name": name,
