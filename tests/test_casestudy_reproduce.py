@@ -196,3 +196,44 @@ def test_report_renders_in_headless_chromium(demo_out, tmp_path):
                     f"--screenshot={shot}", (demo_out / "report.html").resolve().as_uri()],
                    check=True, capture_output=True, timeout=120)
     assert shot.stat().st_size > 100_000  # a page with its figures, not a blank one
+
+
+def test_empty_store_tries_the_fetcher_and_stops_with_advice(tmp_path, monkeypatch):
+    from gridminer import data
+    from gridminer.casestudy.reproduce import MissingDataError, load_inputs
+
+    calls = []
+
+    def offline_fetch(series, start, end, store=None, **kw):
+        calls.append(series)
+        raise ConnectionError("ercot.com: name resolution failed (offline?)")
+
+    monkeypatch.setattr(data, "fetch", offline_fetch)
+    monkeypatch.delenv("GRIDMINER_OFFLINE", raising=False)
+    with pytest.raises(MissingDataError, match="--data DIR.*--demo") as err:
+        load_inputs(ReproduceConfig(store=str(tmp_path / "empty")))
+    assert calls[0] == "ercot_as_prices" and "name resolution failed" in str(err.value)
+    monkeypatch.setenv("GRIDMINER_OFFLINE", "1")
+    calls.clear()
+    with pytest.raises(MissingDataError, match="GRIDMINER_OFFLINE"):
+        load_inputs(ReproduceConfig(store=str(tmp_path / "empty")))
+    assert calls == []
+
+
+def test_fetched_series_are_used(tmp_path, monkeypatch, shared_data):
+    from gridminer import data
+    from gridminer.casestudy.reproduce import load_inputs
+
+    def fake_fetch(series, start, end, store=None, **kw):  # stands in for the download: imports a local copy
+        src = {"ercot_as_prices": shared_data / "ercot" / "as_prices" / "ercot_dam_as_mcpc_hourly_2019_2021_regup_regdn.csv",
+               "btc_price": shared_data / "bitcoin" / "btc_usd_daily_yahoo_2017_2025.csv"}.get(series)
+        if src is None:
+            raise ConnectionError("offline")
+        return data.import_paths([src], store=store)
+
+    monkeypatch.setattr(data, "fetch", fake_fetch)
+    monkeypatch.delenv("GRIDMINER_OFFLINE", raising=False)
+    frames, info = load_inputs(ReproduceConfig(store=str(tmp_path / "s")))
+    assert info["fetched"] == ["ercot_as_prices", "btc_price"]
+    assert "btc_difficulty" in info["fetch_errors"] and "btc_difficulty" in info["absent"]
+    assert len(frames["ercot_as_prices"]) == 2 * 26304

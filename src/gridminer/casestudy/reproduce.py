@@ -163,7 +163,7 @@ def load_inputs(cfg: ReproduceConfig, *, console=None, progress: bool = False) -
             if console is not None:
                 console.print(f"store lacks {series}: fetching {cfg.start}..{cfg.end} from the publisher", highlight=False)
             try:
-                data.fetch(series, cfg.start, cfg.end, store=cfg.store, progress=progress, console=console)
+                data.fetch(series, cfg.start, cfg.end, store=cfg.store)  # no nested live display inside the stage bars
                 frames[series] = data.load(series, store=cfg.store)
                 info["fetched"].append(series)
                 info["absent"].remove(series)
