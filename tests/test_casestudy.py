@@ -348,3 +348,11 @@ def test_previous_year_out_of_sample_rule(demo_frames):
     assert bt.information["month_hour_out_of_sample"] == "out_of_sample (same_month_previous_year)"
     with pytest.raises(ValueError, match="oos_method"):
         expected_worth(h, Economics(), dep, "out_of_sample", oos_method="oracle")
+
+
+def test_partly_measured_deployment_says_how_gaps_are_filled(demo_hourly):
+    h = demo_hourly.copy()
+    h.loc[h.index[:100], "deployed_regup_mw"] = np.nan
+    d = deployment_rates(h)
+    assert d.source == "measured" and "100 of 8760 hours have no measurement" in d.description
+    np.testing.assert_allclose(d.realised_up[:100], d.by_hour_up[h["hour"].to_numpy()[:100]])

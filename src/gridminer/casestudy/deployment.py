@@ -112,10 +112,12 @@ def _measured(hourly: pd.DataFrame) -> DeploymentRates:
     exp_up, exp_dn = -by_up[hour], by_dn[hour]
     real_up = np.where(np.isnan(ru), -by_up[hour], -ru)
     real_dn = np.where(np.isnan(rd), by_dn[hour], rd)
-    n_meas = int(np.isfinite(ru).sum())
+    n_meas = int((np.isfinite(ru) & np.isfinite(rd)).sum())
+    gap = "" if n_meas == len(hourly) else (
+        f" {len(hourly) - n_meas} of {len(hourly)} hours have no measurement and are settled at that mean (ASSUMPTION).")
     desc = (
         f"Deployment rates measured from the store (deployed/procured, {n_meas} hours); "
-        f"expected = mean by hour of day (Reg-Up {np.nanmean(ru):.0%}, Reg-Down {np.nanmean(rd):.0%} on average)."
+        f"expected = mean by hour of day (Reg-Up {np.nanmean(ru):.0%}, Reg-Down {np.nanmean(rd):.0%} on average).{gap}"
     )
     return DeploymentRates(exp_up, exp_dn, real_up, real_dn, "measured", desc, -by_up, by_dn)
 
