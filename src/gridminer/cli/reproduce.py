@@ -20,7 +20,9 @@ def reproduce(
 ) -> None:
     """Regenerate every table and figure of the paper's case study, plus strategy backtests.
 
-    Writes OUT/report.html, OUT/figures/*.png|svg, OUT/results.json and OUT/config.toml.
+    Writes OUT/report.html, OUT/figures/*.png|svg, OUT/tables/*.csv, OUT/results.json
+    (keys: docs/results_keys.md) and the resolved OUT/config.toml. Without --data it uses the
+    store, fetching what is missing when online; --demo runs on a SYNTHETIC market.
     """
     from gridminer.casestudy.reproduce import ReproduceConfig, run
     from gridminer.config import load_toml
