@@ -48,10 +48,25 @@ def frequency(
             raise ValueError(str(exc)) from exc
         results = {}
         for name, sc in scenarios.items():
+            kwargs = {}
             if backend == "andes":
-                console.print(f"[cyan]running {name} on the ANDES network model...[/]")
+                from gridminer.dynamics.network import andes_available, default_case_paths
+
+                if not andes_available():
+                    from gridminer.dynamics.network import ANDES_MISSING
+
+                    raise ValueError(ANDES_MISSING)
+                if not (sc.network.raw and sc.network.dyr):
+                    paths = default_case_paths()
+                    if paths is None:
+                        raise ValueError("network.raw/network.dyr: not set in the scenario, and no "
+                                         "ACTIVSg2000 case under $GRIDMINER_SHARED_DATA/grid/ACTIVSg2000")
+                    sc.network.raw, sc.network.dyr = (str(p) for p in paths)
+                console.print(f"[cyan]{name}: loading ACTIVSg2000 into ANDES and simulating...[/]")
+                kwargs["progress"] = lambda t, tf, n=name: (
+                    console.print(f"  {n}: t = {t:5.1f} / {tf:.0f} s") if int(t) % 10 == 0 else None)
             try:
-                results[name] = simulate(sc, backend=backend)
+                results[name] = simulate(sc, backend=backend, **kwargs)
             except RuntimeError as exc:
                 raise ValueError(str(exc)) from exc
         summary = {"scenarios": {n: {**{k: r.metrics[k] for k in _KEYS},

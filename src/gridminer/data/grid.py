@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-__all__ = ["RawCase", "read_raw", "read_dyr", "DyrRecord"]
+__all__ = ["RawCase", "read_raw", "read_dyr", "write_dyr", "DyrRecord"]
 
 
 @dataclass(frozen=True)
@@ -235,3 +235,19 @@ def read_dyr(path: str | Path) -> list[DyrRecord]:
     if buf:
         raise ValueError(f"{path}:{start}: record not terminated by '/'")
     return records
+
+
+def write_dyr(records, path: str | Path) -> Path:
+    """Write DYR records (e.g. a filtered subset of :func:`read_dyr`) to ``path``.
+
+    Each record is written on one line as ``BUS 'MODEL' ID values /`` with the values in
+    ``repr`` precision, so reading the file back gives the same records.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lines = [f"{r.bus} '{r.model}' {r.id} " + " ".join(repr(float(v)) for v in r.params) + " /"
+             for r in records]
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    tmp.replace(path)
+    return path

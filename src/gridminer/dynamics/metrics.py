@@ -70,7 +70,14 @@ def recovery_time(t_s, f_hz, t_event_s: float, band_hz: float, f0_hz: float = 60
 
 def summary(t_s, f_hz, t_event_s: float, f0_hz: float = 60.0, rocof_window_s: float = 0.5) -> dict:
     """The standard metrics: ``nadir_hz``, ``nadir_time_s`` (after the event), ``rocof_hz_per_s``,
-    ``recovery_s_0036``, ``recovery_s_001`` (``None`` if never within the run), ``final_hz``."""
+    ``recovery_s_0036``, ``recovery_s_001`` (``None`` if never within the run), ``final_hz``.
+    When the run ends before ``t_event + rocof_window`` only ``nadir_hz`` (the minimum) and
+    ``final_hz`` are given, the others are ``None``."""
+    t = np.asarray(t_s, dtype=float)
+    if t_event_s + rocof_window_s > t[-1]:  # the run ends before the event (and its window)
+        f = np.asarray(f_hz, dtype=float)
+        return {"nadir_hz": float(f.min()), "nadir_time_s": None, "rocof_hz_per_s": None,
+                "recovery_s_0036": None, "recovery_s_001": None, "final_hz": float(f[-1])}
     f_min, t_min = nadir(t_s, f_hz, t_event_s)
     return {
         "nadir_hz": f_min,
