@@ -55,7 +55,7 @@ def plot_frequency(results: dict, path: str | Path | None = None, *, title: str 
     ax2.set_ylabel("regulation deployed [MW]")
     ax2.set_xlabel("time [s]")
     ax2.grid(alpha=0.3)
-    ax2.legend(fontsize=6, loc="upper left", ncol=2)
+    ax2.legend(fontsize=6, loc="center right", ncol=2)
     fig.tight_layout()
     if path is not None:
         Path(path).parent.mkdir(parents=True, exist_ok=True)

@@ -18,7 +18,8 @@ Two values are **not** in the case and are assumed:
 * governor deadband 0.036 Hz (no-step), ERCOT's maximum for conventional generators
   (Nodal Operating Guide 2.2.7); the DYR governors have none.
 
-Default event: the loss of 480 MW at t = 5 s (see ``scenarios/existing.toml`` for why this
+Default event: the loss of 477.3 MW (the unit at bus 6078) at t = 5 s (see
+``scenarios/existing.toml`` for why this
 size and not the 1,350 MW largest unit).
 """
 
@@ -151,7 +152,7 @@ class EventConfig(Config):
     """Loss of generation: ``loss_mw`` removed at ``time_s``."""
 
     time_s: float = Field(default=5.0, ge=0.0)
-    loss_mw: float = Field(default=480.0, gt=0.0)
+    loss_mw: float = Field(default=477.3, gt=0.0)
     generator: GeneratorRef | None = Field(
         default=None, description="network backend: generator tripped (its output is the loss)")
 
