@@ -164,3 +164,28 @@ def test_difficulty_hourly_steps_at_estimated_retarget(real_store):
     assert later["difficulty"].notna().all()  # covered by the 2020-2025 file
     gone = data.btc_difficulty_hourly("2025-04-08", "2025-04-10", store=real_store)
     assert gone["difficulty"].iloc[24:].isna().all()  # past the last day: NaN, not extrapolated
+
+
+def _sources(real_store, series, start, end):
+    """File name (without folder) of every stored row of ``series`` in ``[start, end)``."""
+    from gridminer.data.store import Store
+
+    names = {r["id"]: r["source"].rsplit("/", 1)[-1] for r in Store(real_store).manifest()["imports"]}
+    df = data.load(series, start, end, store=real_store, with_source=True)
+    return df.assign(file=df["source_id"].map(names))
+
+
+def test_store_keeps_ercot_files_over_derived_copies(real_store):
+    # 2022: ERCOT's own NP4-181-ER file, not the derived tidy copy of the same hours
+    y22 = _sources(real_store, "ercot_as_prices", *_year(2022))
+    assert len(y22) == 35_040 and set(y22["file"]) == {"DAMASMCPC_2022.csv"}
+    # 2019-2021 REGUP/REGDN: the derived ERW file is the only source
+    old = _sources(real_store, "ercot_as_prices", "2019-01-01T06:00Z", "2022-01-01T06:00Z")
+    assert set(old["product"]) == {"REGUP", "REGDN"}
+    assert set(old["file"]) == {"ercot_dam_as_mcpc_hourly_2019_2021_regup_regdn.csv"}
+    # the derived 2022-2025 file contributes nothing: every hour of it is in an ERCOT file
+    allrows = _sources(real_store, "ercot_as_prices", None, None)
+    assert "ercot_dam_as_mcpc_hourly_2022_2025_tidy.csv" not in set(allrows["file"])
+    # DAM SPP: ERCOT's NP4-180-ER workbooks win over the derived wide CSV
+    spp = _sources(real_store, "ercot_dam_spp", *_year(2022))
+    assert set(spp["file"]) == {"DAMLZHBSPP_2022.xlsx"}

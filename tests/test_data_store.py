@@ -172,3 +172,49 @@ def test_failure_while_writing_leaves_store_unchanged(tmp_path, f2025, shared_da
     rep = data.import_paths(files, store=s)
     assert {i["series"] for i in rep.imported} == {"btc_price", "btc_difficulty"}
     assert sorted(p.name for p in s.glob("snap-*")) == sorted({(s / "CURRENT").read_text().strip(), cur.strip()})
+
+
+def _tidy_copy(tmp_path, f2025, regup_he01):
+    """A derived tidy CSV of 2025-01-01 HE01-HE02 (REGUP, REGDN), HE01 REGUP set to ``regup_he01``."""
+    p = tmp_path / f"tidy_{regup_he01}.csv"
+    p.write_text(
+        "interval_start_utc,interval_start_local,delivery_date,hour_ending,repeated_hour_flag,REGUP,REGDN\n"
+        f"2025-01-01T06:00:00Z,2025-01-01T00:00:00,2025-01-01,1,N,{regup_he01},0.64\n"
+        "2025-01-01T07:00:00Z,2025-01-01T01:00:00,2025-01-01,2,N,5.0,0.5\n"
+    )
+    return p
+
+
+def _he01_regup(s):
+    got = data.load("ercot_as_prices", "2025-01-01T06:00Z", "2025-01-01T07:00Z", store=s, with_source=True)
+    row = got.set_index("product").loc["REGUP"]
+    src = {r["id"]: r["source"] for r in Store(s).manifest()["imports"]}
+    return row["price_usd_per_mw"], src[int(row["source_id"])]
+
+
+@pytest.mark.parametrize("order", ["ercot_first", "derived_first", "same_import"])
+def test_ercot_file_outranks_a_derived_copy_in_any_order(tmp_path, f2025, order):
+    s = tmp_path / "s"
+    tidy = _tidy_copy(tmp_path, f2025, 9.99)
+    if order == "ercot_first":
+        data.import_paths([f2025], store=s)
+        r = data.import_paths([tidy], store=s)
+        ch = r.series["ercot_as_prices"]
+        assert ch.rows_outranked == 4 and ch.rows_added == 0  # the derived rows were not taken
+        assert r.imported[0]["origin"] == "derived" and "outranks" in r.overlap_rule
+    elif order == "derived_first":
+        data.import_paths([tidy], store=s)
+        data.import_paths([f2025], store=s)
+    else:
+        data.import_paths([f2025, tidy], store=s)  # the derived file later in argument order
+    assert _he01_regup(s) == (1.09, str(f2025))
+    st = data.status(s)["series"]["ercot_as_prices"]
+    assert {src["origin"] for src in st["sources"]} == {"publisher", "derived"}
+
+
+def test_later_file_wins_within_a_rank(tmp_path, f2025):
+    s = tmp_path / "s"
+    a, b = _tidy_copy(tmp_path, f2025, 3.0), _tidy_copy(tmp_path, f2025, 4.0)
+    data.import_paths([a], store=s)
+    data.import_paths([b], store=s)
+    assert _he01_regup(s) == (4.0, str(b))

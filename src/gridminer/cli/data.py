@@ -25,7 +25,7 @@ def import_cmd(
     store: Path = _STORE,
     as_json: bool = _JSON,
 ) -> None:
-    """Import ERCOT / Bitcoin files into the store (same file again: no-op; later file wins on overlap)."""
+    """Import ERCOT / Bitcoin files into the store (same file again: no-op; on overlap ERCOT's own file beats derived/vendor copies, then the later file wins)."""
     from rich.table import Table
 
     from gridminer import data
@@ -44,8 +44,12 @@ def import_cmd(
     for name, ch in rep.series.items():
         line = f"{name}: +{ch.rows_added:,} rows, {ch.rows_total:,} in store, {_short(ch.first)} .. {_short(ch.last)}"
         if ch.rows_replaced:
-            line += f"; {ch.rows_replaced:,} overlapping rows taken from the later file ({ch.values_changed:,} changed value)"
+            line += f"; {ch.rows_replaced:,} overlapping rows superseded ({ch.values_changed:,} changed value)"
+        if ch.rows_outranked:
+            line += f"; {ch.rows_outranked:,} rows of this import not taken (a publisher's file holds those hours)"
         console.print(line, highlight=False)
+    if any(ch.rows_replaced for ch in rep.series.values()):
+        console.print(f"rule: {rep.overlap_rule}", highlight=False)
     if rep.unchanged:
         console.print(f"{len(rep.unchanged)} file(s) already in the store (same sha256): nothing to do", highlight=False)
     if rep.skipped:

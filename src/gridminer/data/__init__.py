@@ -37,7 +37,7 @@ import datetime as _dt
 import numpy as np
 import pandas as pd
 
-from gridminer.data._common import SCHEMAS, DataFormatError
+from gridminer.data._common import ORIGIN_RANK, SCHEMAS, DataFormatError
 from gridminer.data.store import ImportReport, Store, store_path
 
 __all__ = [
@@ -123,9 +123,14 @@ def import_paths(paths, store=None, progress: bool = False, console=None) -> Imp
 
     Notes
     -----
-    Later files win on overlapping intervals: across imports the later import, within one
-    import the later path in argument order (folders sorted by path). The store is locked
-    for the whole write, so concurrent imports run one after the other.
+    Overlapping intervals: the publisher's own report (ERCOT's DAMASMCPC_<year>.csv,
+    NP4-188-CD, NP4-180-ER workbooks, blockchain.com charts) outranks derived and vendor
+    copies of the same hours (the tidy CSVs of shared/data, vendor exports), in any import
+    order. Within one rank later files win (later ERCOT corrections win): across imports the
+    later import, within one import the later path in argument order (folders sorted by
+    path). ``report.overlap_rule`` states this; each file's ``origin`` is in the report and
+    in :func:`status`. The store is locked for the whole write, so concurrent imports run
+    one after the other.
     """
     from gridminer.data.sources import iter_units, read_unit
 
@@ -185,18 +190,21 @@ def _store_parsed(s: Store, parsed: list, report: ImportReport) -> None:
         for u, df in todo:
             series = df.attrs["series"]
             tcol = SCHEMAS[series][0]
+            origin = df.attrs.get("origin", "publisher")
             rec = {
                 "id": next_id, "source": u.name, "sha256": u.sha256, "bytes": len(u.data), "imported_at": now,
-                "batch": batch, "series": series, "rows": len(df),
+                "batch": batch, "series": series, "rows": len(df), "origin": origin, "rank": ORIGIN_RANK[origin],
                 "first": st._iso(df[tcol].min()) if len(df) else None, "last": st._iso(df[tcol].max()) if len(df) else None,
             }
             records.append(rec)
-            report.imported.append({k: rec[k] for k in ("source", "series", "rows", "first", "last", "sha256")})
+            report.imported.append({k: rec[k] for k in ("source", "series", "rows", "first", "last", "sha256", "origin")})
             by_series.setdefault(series, []).append((next_id, df))
             next_id += 1
+        # stores written before ranks existed have no "rank": their files count as publisher files
+        ranks = {r["id"]: int(r.get("rank", ORIGIN_RANK["publisher"])) for r in records}
         tables = {}
         for series, parts in by_series.items():
-            merged, change = st.merge(series, s._read_all(series), parts)
+            merged, change = st.merge(series, s._read_all(series), parts, ranks)
             tables[series] = merged
             report.series[series] = change
         s.commit(tables, {**manifest, "imports": records, "next_id": next_id, "batches": batch})
@@ -296,7 +304,7 @@ def status(store=None, *, max_gaps: int = 20) -> dict:
         tcol = SCHEMAS[series][0]
         counts = df["source_id"].value_counts().to_dict()
         sources = [
-            {"id": r["id"], "source": r["source"], "sha256": r["sha256"], "imported_at": r["imported_at"],
+            {"id": r["id"], "source": r["source"], "origin": r.get("origin", "publisher"), "sha256": r["sha256"], "imported_at": r["imported_at"],
              "rows_read": r["rows"], "rows_in_store": int(counts.get(r["id"], 0)), "first": r["first"], "last": r["last"]}
             for r in manifest["imports"] if r["series"] == series
         ]

@@ -218,8 +218,22 @@ def parse_daily_dates(name: str, values, field: str, where: Where) -> pd.Datetim
     return idx.tz_localize("UTC").astype(NS_UTC)
 
 
-def finish(series: str, df: pd.DataFrame, name: str) -> pd.DataFrame:
-    """Order columns as the schema says, drop empty values (a gap is no row), sort, tag the series."""
+#: Where a file's numbers come from, and the rank that decides overlaps in the store (higher
+#: wins; within one rank the later import wins). ``publisher``: the publisher's own report
+#: (ERCOT's NP4-181-ER/NP4-188-CD/NP4-180-ER/..., blockchain.com's charts, the price CSV);
+#: ``derived``: the tidy CSVs built from such reports (PROVENANCE.md marks them **derived**);
+#: ``vendor``: a third party's export of the publisher's data.
+ORIGIN_RANK: dict[str, int] = {"publisher": 1, "derived": 0, "vendor": 0}
+
+
+def finish(series: str, df: pd.DataFrame, name: str, *, origin: str = "publisher") -> pd.DataFrame:
+    """Order columns as the schema says, drop empty values (a gap is no row), sort, tag the series.
+
+    ``origin`` (a key of :data:`ORIGIN_RANK`) is kept in ``attrs['origin']`` for the store's
+    overlap rule.
+    """
+    if origin not in ORIGIN_RANK:
+        raise ValueError(f"origin: expected one of {list(ORIGIN_RANK)}, got {origin!r}")
     cols = list(SCHEMAS[series])
     value = cols[-1]
     out = df[cols]
@@ -242,4 +256,5 @@ def finish(series: str, df: pd.DataFrame, name: str) -> pd.DataFrame:
         )
     out.attrs["series"] = series
     out.attrs["source"] = name
+    out.attrs["origin"] = origin
     return out

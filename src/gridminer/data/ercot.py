@@ -330,9 +330,8 @@ def read_dam_spp(src, name: str | None = None) -> pd.DataFrame:
         return read_tidy_hourly(data, name, series="ercot_dam_spp")
     df = read_csv_text(name, data)
     if "Geo" in df.columns:
-        out = _parse_vendor(name, df, "Day-Ahead Price in US Dollars", 60)
-    else:
-        out = _parse_spp_long(name, df, csv_lines())
+        return finish("ercot_dam_spp", _parse_vendor(name, df, "Day-Ahead Price in US Dollars", 60), name, origin="vendor")
+    out = _parse_spp_long(name, df, csv_lines())
     return finish("ercot_dam_spp", out, name)
 
 
@@ -355,9 +354,8 @@ def read_rtm_spp(src, name: str | None = None) -> pd.DataFrame:
     df = read_csv_text(name, data)
     if "Geo" in df.columns:
         col = next((c for c in df.columns if c.startswith("Real-Time Price")), "Real-Time Pricee in US Dollars")
-        out = _parse_vendor(name, df, col, 15)
-    else:
-        out = _parse_rtm_long(name, df, csv_lines())
+        return finish("ercot_rtm_spp", _parse_vendor(name, df, col, 15), name, origin="vendor")
+    out = _parse_rtm_long(name, df, csv_lines())
     return finish("ercot_rtm_spp", out, name)
 
 
@@ -488,7 +486,7 @@ def read_tidy_hourly(src, name: str | None = None, series: str | None = None) ->
                       vcol: to_float(name, df[c].to_numpy(), c, where)})
         for c in values
     ]
-    return finish(series, pd.concat(parts, ignore_index=True), name)
+    return finish(series, pd.concat(parts, ignore_index=True), name, origin="derived")
 
 
 # ----------------------------------------------------------------------------- detection

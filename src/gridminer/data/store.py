@@ -17,11 +17,15 @@ once run one after the other, each on top of the other's result.
 Rules
 -----
 - **Same file again** (same sha256, also as a zip member): a no-op, reported as such.
-- **Overlap** (the same interval and product/point from two files): the file imported
+- **Overlap** (the same interval and product/point from two files): first the source's
+  *rank* decides - the publisher's own report (ERCOT's NP4-181-ER/NP4-188-CD/NP4-180-ER...,
+  blockchain.com) outranks a derived or vendor copy of the same hours (the tidy CSVs of
+  shared/data, vendor exports), whatever the import order. Within one rank the file imported
   *later* wins - later in time across imports, later in argument order within one import
-  (folders in sorted path order). ERCOT re-posts corrected reports, so the later copy is taken
-  to be the correction. Every overlap is counted and reported, with the number of values
-  that changed.
+  (folders in sorted path order): ERCOT re-posts corrected reports, so the later copy is
+  taken to be the correction. Every overlap is counted and reported, with the number of
+  values that changed and the rows of this import that a higher-ranked stored file kept out.
+  (:data:`OVERLAP_RULE` is the one-line statement put into every import report.)
 - **Gaps** are never filled: a missing value is a missing row, and ``status`` counts it.
 
 Queries: :meth:`Store.read` (what :func:`gridminer.data.load` uses) scans Parquet with
@@ -44,9 +48,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from gridminer.data._common import FREQUENCIES, NS_UTC, SCHEMAS, SERIES_KEYS
+from gridminer.data._common import FREQUENCIES, NS_UTC, ORIGIN_RANK, SCHEMAS, SERIES_KEYS
 
-__all__ = ["ImportReport", "SeriesChange", "Store", "store_path"]
+__all__ = ["OVERLAP_RULE", "ImportReport", "SeriesChange", "Store", "store_path"]
+
+#: The overlap rule, as stated in every :class:`ImportReport`.
+OVERLAP_RULE = ("overlapping intervals: the publisher's own file (e.g. ERCOT's DAMASMCPC_<year>.csv) outranks "
+                "derived/vendor copies of the same hours; within a rank the later import wins (later ERCOT corrections win)")
 
 ENV_VAR = "GRIDMINER_STORE"
 
@@ -69,8 +77,9 @@ class SeriesChange:
 
     series: str
     rows_added: int = 0
-    rows_replaced: int = 0  # overlapping rows taken from the later file
+    rows_replaced: int = 0  # overlapping rows superseded (by rank, then by the later file)
     values_changed: int = 0  # ... of which the value differed
+    rows_outranked: int = 0  # rows of this import not taken: a higher-ranked stored/earlier file holds them
     rows_total: int = 0
     first: str | None = None
     last: str | None = None
@@ -86,6 +95,7 @@ class ImportReport:
     skipped: list[str] = field(default_factory=list)  # not a market-data format (in folders)
     series: dict[str, SeriesChange] = field(default_factory=dict)
     downloads: list[dict] = field(default_factory=list)  # fetch only: url, path, sha256
+    overlap_rule: str = OVERLAP_RULE
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -254,30 +264,41 @@ def _pause_hook() -> None:
         time.sleep(60)
 
 
-def merge(series: str, old: pd.DataFrame | None, new_parts: list[tuple[int, pd.DataFrame]]) -> tuple[pd.DataFrame, SeriesChange]:
-    """Stack ``old`` and the new files' rows (in import order); later rows win on the key."""
+def merge(series: str, old: pd.DataFrame | None, new_parts: list[tuple[int, pd.DataFrame]],
+          ranks: dict[int, int] | None = None) -> tuple[pd.DataFrame, SeriesChange]:
+    """Stack ``old`` and the new files' rows; on a repeated key the highest rank, then the latest, wins.
+
+    ``ranks`` maps a source id (manifest ``id``) to its rank (:data:`ORIGIN_RANK`; missing ids
+    rank as publisher files). ``new_parts`` are in import order, after everything in ``old``.
+    """
     key = list(SERIES_KEYS[series])
     value = SCHEMAS[series][-1]
+    ranks = ranks or {}
+    default = ORIGIN_RANK["publisher"]
     frames = [] if old is None else [old.assign(_ord=0)]
     for k, (source_id, df) in enumerate(new_parts, start=1):
         frames.append(df[list(SCHEMAS[series])].assign(source_id=np.int64(source_id), _ord=k))
     allrows = pd.concat(frames, ignore_index=True)
-    allrows = allrows.sort_values(key + ["_ord"], kind="stable")
+    allrows["_rank"] = allrows["source_id"].map(ranks).fillna(default).astype(np.int64)
+    allrows = allrows.sort_values(key + ["_rank", "_ord"], kind="stable")
     last = ~allrows.duplicated(key, keep="last")
     dup_any = allrows.duplicated(key, keep=False)
-    # overlaps: rows superseded by a later one; did the value change?
+    # overlaps: rows superseded by a higher-ranked or later one; did the value change?
     grp = allrows[dup_any.to_numpy()]
-    changed = 0
+    changed = outranked = 0
     if len(grp):
-        final = grp.groupby(key, sort=False)[value].transform("last").to_numpy()
+        g = grp.groupby(key, sort=False)
+        final = g[value].transform("last").to_numpy()
+        win_ord = g["_ord"].transform("last").to_numpy()
         superseded = grp.duplicated(key, keep="last").to_numpy()
         v = grp[value].to_numpy()
         changed = int((superseded & ~np.isclose(v, final, rtol=1e-12, atol=1e-9, equal_nan=True)).sum())
+        outranked = int((superseded & (grp["_ord"].to_numpy() > win_ord)).sum())
     replaced = int((~last).sum())
-    merged = allrows[last.to_numpy()].drop(columns="_ord").reset_index(drop=True)
+    merged = allrows[last.to_numpy()].drop(columns=["_ord", "_rank"]).reset_index(drop=True)
     n_old = 0 if old is None else len(old)
     ch = SeriesChange(series, rows_added=len(merged) - n_old, rows_replaced=replaced, values_changed=changed,
-                      rows_total=len(merged))
+                      rows_outranked=outranked, rows_total=len(merged))
     if len(merged):
         t = merged[key[0]]
         ch.first, ch.last = _iso(t.min()), _iso(t.max())
