@@ -200,14 +200,24 @@ def render_report(results: dict, config: dict, note: str) -> str:
                          "Bitcoin prices and several electricity prices.", "<p>Same sweep, by electricity price.</p>"))
     st = r.get("strategies") or {}
     years = sorted({y for v in st.values() for y in v["annual_profit_usd_per_mw"]})
+    def _worst(v):
+        w = [(d["profit_usd_per_mw"], d["date"]) for d in v.get("worst_day", {}).values() if d.get("profit_usd_per_mw") is not None]
+        if not w:
+            return '<span class="na">n/a</span>'
+        val, day = min(w)
+        return f"{_fmt(val, 0)} ({_e(day)})"
+
     st_rows = "".join(f"<tr><td>{_e(v['label'])}</td><td>{_e(v['information'])}</td>" +
                       "".join(f'<td class="num">{_fmt(v["annual_profit_usd_per_mw"].get(y), 0)}</td>' for y in years) +
-                      "</tr>" for v in st.values())
-    table = (f"<table><tr><th>strategy</th><th>information</th>{''.join(f'<th>{y}</th>' for y in years)}</tr>{st_rows}</table>"
-             if st else "")
+                      "".join(f'<td class="num">{_fmt(v["share_hours"].get(k), 0, True)}</td>' for k in ("regup", "regdn", "neither")) +
+                      f'<td class="num">{_worst(v)}</td></tr>' for v in st.values())
+    table = (f"<table><tr><th>strategy</th><th>information</th>{''.join(f'<th>{y}</th>' for y in years)}"
+             "<th>Reg-Up hours</th><th>Reg-Down hours</th><th>neither</th><th>worst day [$/MW]</th></tr>"
+             f"{st_rows}</table>" if st else "")
     parts.append(_figure(r, "strategy_comparison", "New: annual profit per MW of each strategy relative to never participating, "
                          "settled on realised prices.",
-                         f"<p>Not in the paper. Profit per MW-year [$]:</p>{table}"))
+                         f"<p>Not in the paper. Profit per MW-year [$] relative to never participating, share of hours "
+                         f"in each choice and the worst operating day:</p>{table}"))
     parts.append(_figure(r, "cumulative_profit", "New: cumulative profit per MW of each strategy.", ""))
     if r.get("tables"):
         parts.append("<h2>Tables (CSV)</h2><ul>")
