@@ -168,3 +168,24 @@ def test_tidy_utc_disagreeing_with_hour_ending(tmp_path, shared_data):
 
     with pytest.raises(DataFormatError, match=r"tidy.csv, line 11: interval_start_utc .* disagrees"):
         read_tidy_hourly(p)
+
+
+@pytest.mark.parametrize("cell", ['"2,5"', '"1,23"', '"12,3456.7"', '",500"'])
+def test_decimal_or_misplaced_comma_is_refused(store, tmp_path, csv2022, cell):
+    lines = list(csv2022)
+    f = lines[99].split(",")  # file line 100
+    f[4] = cell  # REGUP; quoted, as a CSV writer must for a comma
+    lines[99] = ",".join(f)
+    err = _expect(store, _write(tmp_path, "comma.csv", lines), r"comma.csv, line 100: field 'REGUP': expected a number, got")
+    assert "thousands separator" in str(err)
+
+
+def test_thousands_separator_is_read(tmp_path, csv2022):
+    from gridminer.data.ercot import read_dam_as_prices
+
+    lines = list(csv2022[:3])
+    f = lines[1].split(",")
+    f[4] = '"2,977.77"'
+    lines[1] = ",".join(f)
+    df = read_dam_as_prices(_write(tmp_path, "k.csv", lines))
+    assert df.set_index("product").loc["REGUP", "price_usd_per_mw"].iloc[0] == 2977.77

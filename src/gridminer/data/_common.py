@@ -152,6 +152,9 @@ def require_columns(name: str, columns, required, what: str, where: str = "line 
         )
 
 
+_THOUSANDS = r"-?\d{1,3}(?:,\d{3})+(?:\.\d+)?"
+
+
 def to_float(name: str, values, field: str, where: Where, *, allow_empty: bool = True) -> np.ndarray:
     """Parse strings (or numbers) to float64; the first non-numeric entry raises naming its row.
 
@@ -169,14 +172,19 @@ def to_float(name: str, values, field: str, where: Where, *, allow_empty: bool =
             orig = s.iloc[nan]
             text = orig.astype(str).str.strip()
             empty = (text == "") | text.isin(["nan", "NaN", "None", "<NA>"]) | orig.isna().to_numpy()
-            # thousands separators as some exports write them ("1,234.5" quoted)
-            retry = pd.to_numeric(text.str.replace(",", "", regex=False).where(~empty, None), errors="coerce").to_numpy(dtype=float)
+            # thousands separators as some exports write them ("1,234.5" quoted), and only
+            # those: a decimal comma ("2,5") or a misplaced one ("1,23") is not a number here
+            grouped = text.str.fullmatch(_THOUSANDS).fillna(False).to_numpy(dtype=bool)
+            retry = pd.to_numeric(text.str.replace(",", "", regex=False).where(grouped & ~empty, None),
+                                  errors="coerce").to_numpy(dtype=float)
             out[nan] = retry
             bad = np.isnan(retry) & ~np.asarray(empty)
             if bad.any():
                 k = int(np.flatnonzero(bad)[0])
+                hint = ("; a comma is read only as a thousands separator (1,234.5), not as a decimal comma"
+                        if "," in text.iloc[k] else "")
                 raise DataFormatError(
-                    name, f"field {field!r}: expected a number, got {orig.iloc[k]!r} ({int(bad.sum())} such value(s))",
+                    name, f"field {field!r}: expected a number, got {orig.iloc[k]!r} ({int(bad.sum())} such value(s)){hint}",
                     row=where(int(nan[k])),
                 )
             bad_empty[nan] = np.asarray(empty)
