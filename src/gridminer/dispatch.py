@@ -6,8 +6,9 @@ Implements the paper's section "Real-Time Dispatch" (El Helou, Menati & Xie, arX
 Conventions (the paper's)
 -------------------------
 * Time is discrete, ``step_s = 4`` seconds; an *episode* is one market hour, ``T = 900``
-  steps. Capacities are fixed within an episode and the dispatch is reset to ``d0`` (zero by
-  default) at the start of each episode.
+  steps. Capacities are fixed within an episode (they may change from hour to hour, see
+  :func:`simulate`) and the dispatch is reset to ``d0`` (zero by default) at the start of
+  each episode.
 * ``d_i[t]`` [MW] is the regulation dispatch of facility ``i``: **positive = Reg-Down**
   (consume more), **negative = Reg-Up** (consume less), ``-c_up_i <= d_i <= c_dn_i``.
 * ``x_i[t]`` [MW] is the change of dispatch at step ``t``: ``d[t+1] = d[t] + x[t]`` (integral
@@ -37,8 +38,9 @@ Defaults
 * ``beta_mw_per_hz`` (``None``): :func:`default_beta_mw_per_hz` -- a 0.1 Hz deviation asks for
   the fleet's full capacity (the larger of sum(c_up), sum(c_dn)) in 5 steps (20 s), i.e.
   ``beta = max(sum c_up, sum c_dn) / (0.1 Hz * 5)``.
-* Deadband: none by default (``f_lo = f_hi = 60 Hz``, as in the paper's case study); the ERCOT
-  style window is ``f_lo, f_hi = 60 -/+ 0.036 Hz`` (:data:`ERCOT_DEADBAND_HZ`).
+* Deadband: none by default (``f_lo = f_hi = 60 Hz``, the case the paper spells out after Eq.
+  dispatch, where Delta is proportional to ``f - 60 Hz``); the ERCOT style window is
+  ``f_lo, f_hi = 60 -/+ 0.036 Hz`` (:data:`ERCOT_DEADBAND_HZ`).
 * Synthetic frequency (:func:`synthetic_frequency`): Ornstein-Uhlenbeck around 60 Hz with a
   stationary standard deviation of 0.015 Hz and a correlation time of 120 s (see there).
 """
