@@ -5,6 +5,7 @@ import io
 import zipfile
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 from gridminer import data
@@ -189,3 +190,49 @@ def test_thousands_separator_is_read(tmp_path, csv2022):
     lines[1] = ",".join(f)
     df = read_dam_as_prices(_write(tmp_path, "k.csv", lines))
     assert df.set_index("product").loc["REGUP", "price_usd_per_mw"].iloc[0] == 2977.77
+
+
+def _chart_json(points):
+    import json
+
+    return json.dumps({"name": "Difficulty", "unit": "", "values": [{"x": x, "y": y} for x, y in points]}).encode()
+
+
+def test_chart_json_bad_y_names_file_and_point():
+    from gridminer.data.bitcoin import read_blockchain_chart
+
+    doc = _chart_json([(1675209600, 39.35e12), (1675296000, "n/a")])  # 2023-02-01, 2023-02-02
+    with pytest.raises(DataFormatError, match=r"d.json, values\[1\]: field 'difficulty \(y\)': expected a number, got 'n/a'"):
+        read_blockchain_chart(doc, "d.json")
+    with pytest.raises(DataFormatError, match=r"d.json, values\[0\]: field 'x': expected a number"):
+        read_blockchain_chart(_chart_json([("soon", 1.0)]), "d.json")
+
+
+def test_chart_json_point_off_midnight_is_refused_like_csv():
+    from gridminer.data.bitcoin import read_blockchain_chart
+
+    ok = read_blockchain_chart(_chart_json([(1675209600, 39.35e12)]), "d.json")
+    assert ok["date"].iloc[0] == pd.Timestamp("2023-02-01", tz="UTC")
+    noon = _chart_json([(1675209600, 1.0), (1675209600 + 86400 + 43200, 2.0)])  # 2023-02-02 12:00 UTC
+    with pytest.raises(DataFormatError, match=r"d.json, values\[1\]: field 'x': expected a daily date \(midnight\), got '2023-02-02 12:00:00'"):
+        read_blockchain_chart(noon, "d.json")
+
+
+def test_duplicate_rows_are_reported_with_their_lines(tmp_path, shared_data):
+    from gridminer.data import bitcoin, ercot
+
+    p = _write(tmp_path, "px.csv", ["date,close\n", "2023-01-01,16600\n", "2023-01-02,16700\n", "2023-01-01,16601\n"])
+    with pytest.raises(DataFormatError, match=r"px.csv, line 4: .*date=2023-01-01 00:00:00\+00:00 at line 2 and line 4") as ei:
+        bitcoin.read_btc_price(p)
+    assert ei.value.row == "line 4"
+    c = _write(tmp_path, "d.csv", ["Date,Mining_Difficulty\n", "2023-01-02,2\n", "2023-01-01,1\n", "2023-01-02,3\n"])
+    with pytest.raises(DataFormatError, match=r"d.csv, line 4: .* at line 2 and line 4"):
+        bitcoin.read_blockchain_chart(c)
+    j = _chart_json([(1675209600, 1.0), (1675209600, 2.0)])
+    with pytest.raises(DataFormatError, match=r"values\[0\] and values\[1\]"):
+        bitcoin.read_blockchain_chart(j, "d.json")
+    head = "interval_start_utc,interval_start_local,REGUP,REGDN\n"
+    t = _write(tmp_path, "t.csv", [head, "2022-01-01T06:00:00Z,x,1,2\n", "2022-01-01T07:00:00Z,x,1,2\n",
+                                   "2022-01-01T06:00:00Z,x,3,4\n"])
+    with pytest.raises(DataFormatError, match=r"t.csv, line 4: .* at line 2 and line 4"):
+        ercot.read_tidy_hourly(t)

@@ -234,17 +234,18 @@ def parse_daily_dates(name: str, values, field: str, where: Where) -> pd.Datetim
 ORIGIN_RANK: dict[str, int] = {"publisher": 1, "derived": 0, "vendor": 0}
 
 
-def finish(series: str, df: pd.DataFrame, name: str, *, origin: str = "publisher") -> pd.DataFrame:
+def finish(series: str, df: pd.DataFrame, name: str, *, origin: str = "publisher", where: Where | None = None) -> pd.DataFrame:
     """Order columns as the schema says, drop empty values (a gap is no row), sort, tag the series.
 
     ``origin`` (a key of :data:`ORIGIN_RANK`) is kept in ``attrs['origin']`` for the store's
-    overlap rule.
+    overlap rule. ``where`` maps a position in ``df`` to its row in the file, so that a
+    repeated (time, id) key is reported with the rows of its first pair.
     """
     if origin not in ORIGIN_RANK:
         raise ValueError(f"origin: expected one of {list(ORIGIN_RANK)}, got {origin!r}")
     cols = list(SCHEMAS[series])
     value = cols[-1]
-    out = df[cols]
+    out = df[cols].assign(_pos=np.arange(len(df)))
     out = out[~np.isnan(out[value].to_numpy(dtype=float))]
     for c in cols:
         if c.endswith("_utc") or c == "date":
@@ -253,15 +254,21 @@ def finish(series: str, df: pd.DataFrame, name: str, *, origin: str = "publisher
             out[c] = out[c].astype(object).astype(str)
         else:
             out[c] = out[c].astype("float64")
-    out = out.sort_values(list(SERIES_KEYS[series]), kind="stable").reset_index(drop=True)
     key = list(SERIES_KEYS[series])
-    dup = out.duplicated(key, keep=False)
+    out = out.sort_values(key + ["_pos"], kind="stable").reset_index(drop=True)
+    dup = out.duplicated(key, keep=False).to_numpy()
     if dup.any():
-        first = out[dup].iloc[0]
+        i = int(np.flatnonzero(dup)[0])  # sorted by key then position: i and i + 1 are the first pair
+        first, second = out.iloc[i], out.iloc[i + 1]
+        rows = (None if where is None else
+                [label(where(int(min(first["_pos"], second["_pos"])))), label(where(int(max(first["_pos"], second["_pos"]))))])
         raise DataFormatError(
             name, f"{int(dup.sum())} rows share a time stamp and id with another row, e.g. "
-            f"{', '.join(f'{k}={first[k]}' for k in key)}; each interval must appear once"
+            f"{', '.join(f'{k}={first[k]}' for k in key)}"
+            + (f" at {rows[0]} and {rows[1]}" if rows else "") + "; each interval must appear once",
+            row=rows[1] if rows else None,
         )
+    out = out.drop(columns="_pos")
     out.attrs["series"] = series
     out.attrs["source"] = name
     out.attrs["origin"] = origin

@@ -77,7 +77,7 @@ def read_btc_price(src, name: str | None = None) -> pd.DataFrame:
     if bad.any():
         i = int(bad.to_numpy().nonzero()[0][0])
         raise DataFormatError(name, f"close price must be > 0 USD, got {out['price_usd'].iloc[i]}", row=where(i))
-    return finish("btc_price", out, name)
+    return finish("btc_price", out, name, where=where)
 
 
 #: blockchain.com JSON ``name`` field -> series.
@@ -103,8 +103,11 @@ def _chart_json(name: str, data: bytes, series: str | None):
     found = found or series
     if found is None:
         raise DataFormatError(name, f"blockchain.com chart JSON named {doc.get('name')!r}: unknown series; name it")
-    dates = pd.to_datetime(pd.Series(x, dtype="float64"), unit="s").dt.strftime("%Y-%m-%d")
-    return found, dates, pd.Series(y, dtype="float64"), (lambda i: f"values[{int(i)}]")
+    where = lambda i: f"values[{int(i)}]"  # noqa: E731 - the locator of a JSON point
+    secs = to_float(name, pd.Series(x, dtype=object), "x", where, allow_empty=False)
+    # full time stamps (not dates): parse_daily_dates then refuses a point off midnight, as for CSVs
+    dates = pd.to_datetime(secs, unit="s").strftime("%Y-%m-%d %H:%M:%S")
+    return found, dates, pd.Series(y, dtype=object), where
 
 
 def read_blockchain_chart(src, name: str | None = None, series: str | None = None) -> pd.DataFrame:
@@ -129,8 +132,8 @@ def read_blockchain_chart(src, name: str | None = None, series: str | None = Non
     if data.lstrip()[:1] == b"{":
         found, dates, values, where = _chart_json(name, data, series)
         vcol = CHART_COLUMNS[CHART_NAMES[found]][1]
-        v = to_float(name, values.to_numpy(), vcol, where)
-        return finish(found, pd.DataFrame({"date": parse_daily_dates(name, dates, "x", where), vcol: v}), name)
+        v = to_float(name, values.to_numpy(), f"{vcol} (y)", where)
+        return finish(found, pd.DataFrame({"date": parse_daily_dates(name, dates, "x", where), vcol: v}), name, where=where)
     rows = sniff_header(data, 1)
     header = [c.lower() for c in rows[0]] if rows else []
     if len(header) == 2 and header[0] == "date" and header[1] in CHART_COLUMNS:
@@ -156,7 +159,7 @@ def read_blockchain_chart(src, name: str | None = None, series: str | None = Non
         i = int((v < 0).nonzero()[0][0])
         raise DataFormatError(name, f"{vcol} must be >= 0, got {v[i]}", row=where(i))
     out = pd.DataFrame({"date": parse_daily_dates(name, dates, "Date", where), vcol: v})
-    return finish(found, out, name)
+    return finish(found, out, name, where=where)
 
 
 def detect(name: str, data: bytes) -> str | None:

@@ -486,7 +486,8 @@ def read_tidy_hourly(src, name: str | None = None, series: str | None = None) ->
                       vcol: to_float(name, df[c].to_numpy(), c, where)})
         for c in values
     ]
-    return finish(series, pd.concat(parts, ignore_index=True), name, origin="derived")
+    n = len(df)  # parts stack one block of n file rows per value column
+    return finish(series, pd.concat(parts, ignore_index=True), name, origin="derived", where=lambda i: where(int(i) % n))
 
 
 # ----------------------------------------------------------------------------- detection
