@@ -440,3 +440,12 @@ def test_hourly_capacities_equal_separate_runs():
         simulate(f, base, c_up_mw=np.ones((2, 5)))
     with pytest.raises(ValueError, match="episode 1"):
         simulate(f, base, c_up_mw=cu, c_dn_mw=cd, d0_mw=np.where(np.arange(5) == 2, -0.5, 0.0))
+
+
+def test_docstring_examples():
+    import doctest
+
+    import gridminer.dispatch as dsp
+
+    result = doctest.testmod(dsp, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert result.attempted >= 6 and result.failed == 0

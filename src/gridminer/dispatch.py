@@ -432,6 +432,13 @@ def required_change_mw(frequency_hz, beta_mw_per_hz, f_lo_hz=60.0, f_hi_hz=60.0)
     -------
     numpy.ndarray
         ``Delta`` [MW per step], same shape as ``frequency_hz``.
+
+    Examples
+    --------
+    >>> required_change_mw([60.05, 60.0, 59.98], 100.0)
+    array([ 5.,  0., -2.])
+    >>> required_change_mw([60.05, 59.98], 100.0, 60 - ERCOT_DEADBAND_HZ, 60 + ERCOT_DEADBAND_HZ).round(6)
+    array([1.4, 0. ])
     """
     f = as_float_array("frequency_hz", frequency_hz, positive=True)
     beta = float(as_float_array("beta_mw_per_hz", beta_mw_per_hz, positive=True))
@@ -549,6 +556,13 @@ def allocate_equitable(delta_mw, x_lo_mw, x_hi_mw) -> np.ndarray:
     -------
     numpy.ndarray, shape (..., m)
         ``x`` [MW]; ``sum(x) == delta`` (to rounding) with sufficient resources.
+
+    Examples
+    --------
+    >>> allocate_equitable(2.0, [-1.0, -3.0], [1.0, 3.0])
+    array([0.5, 1.5])
+    >>> allocate_equitable(10.0, [-1.0, -3.0], [1.0, 3.0])  # insufficient: all at the bound
+    array([1., 3.])
     """
     return allocate(delta_mw, x_lo_mw, x_hi_mw, "equitable")
 
@@ -577,6 +591,15 @@ def allocate_sparse(delta_mw, x_lo_mw, x_hi_mw) -> np.ndarray:
     -------
     numpy.ndarray, shape (..., m)
         ``x`` [MW] with the fewest non-zero entries that meets ``delta``.
+
+    Examples
+    --------
+    Facilities 1 and 2 tie on headroom (5 MW); the lower index goes first:
+
+    >>> allocate_sparse(7.0, [-3.0, -3.0, -1.0, 0.0], [2.0, 5.0, 5.0, 1.0])
+    array([0., 5., 2., 0.])
+    >>> allocate_sparse(-4.0, [-3.0, -3.0, -1.0, 0.0], [2.0, 5.0, 5.0, 1.0])
+    array([-3., -1.,  0.,  0.])
     """
     return allocate(delta_mw, x_lo_mw, x_hi_mw, "sparse")
 
