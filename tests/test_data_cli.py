@@ -57,3 +57,17 @@ def test_status_lists_gaps(tmp_path, shared_data):
     r = runner.invoke(app, ["data", "status", "--store", str(store)])
     out = " ".join(r.output.split())
     assert r.exit_code == 0 and "gap btc_difficulty: 2020-07-19 00:00 .. 2020-07-22 00:00 (3 missing, not filled)" in out
+
+
+def test_results_on_stdout_errors_on_stderr(tmp_path, shared_data):
+    store = tmp_path / "s"
+    f = shared_data / "ercot/as_prices/DAMASMCPC_2025.csv"
+    r = runner.invoke(app, ["data", "import", str(f), "--store", str(store)])
+    assert r.exit_code == 0 and "12,235" in r.stdout and "12,235" not in r.stderr
+    r = runner.invoke(app, ["data", "status", "--store", str(store)])  # `gridminer data status | less` works
+    assert r.exit_code == 0 and "ercot_as_prices" in r.stdout and "REGUP" in r.stdout
+    assert "ercot_as_prices" not in r.stderr
+    bad = tmp_path / "bad.csv"
+    bad.write_text("Delivery Date,Hour Ending,Repeated Hour Flag,REGDN,REGUP ,RRS,NSPIN\n01/01/2022,01:00,N,1,2,3,abc\n")
+    r = runner.invoke(app, ["data", "import", str(bad), "--store", str(store)])
+    assert r.exit_code == 2 and "bad.csv" in r.stderr and "bad.csv" not in r.stdout

@@ -14,6 +14,13 @@ _STORE = typer.Option(None, "--store", help="Store folder (default: $GRIDMINER_S
 _JSON = typer.Option(False, "--json", help="Print JSON on stdout.")
 
 
+def _stdout():
+    """Results go to stdout (pipeable: ``gridminer data status | less``); progress and errors to stderr."""
+    from rich.console import Console
+
+    return Console(highlight=False)
+
+
 def _short(ts: str | None) -> str:
     """``2019-01-01T06:00:00+00:00`` -> ``2019-01-01 06:00`` (columns say UTC)."""
     return "-" if ts is None else ts.replace("T", " ")[:16]
@@ -35,25 +42,26 @@ def import_cmd(
     if as_json:
         print_json(rep.to_dict())
         return
+    out = _stdout()
     t = Table(title=f"imported into {rep.store}")
     for c in ("file", "series", "rows", "first interval (UTC)", "last interval (UTC)"):
         t.add_column(c, justify="right" if c == "rows" else "left")
     for i in rep.imported:
         t.add_row(i["source"].rsplit("/", 1)[-1], i["series"], f"{i['rows']:,}", _short(i["first"]), _short(i["last"]))
-    console.print(t)
+    out.print(t)
     for name, ch in rep.series.items():
         line = f"{name}: +{ch.rows_added:,} rows, {ch.rows_total:,} in store, {_short(ch.first)} .. {_short(ch.last)}"
         if ch.rows_replaced:
             line += f"; {ch.rows_replaced:,} overlapping rows superseded ({ch.values_changed:,} changed value)"
         if ch.rows_outranked:
             line += f"; {ch.rows_outranked:,} rows of this import not taken (a publisher's file holds those hours)"
-        console.print(line, highlight=False)
+        out.print(line, highlight=False)
     if any(ch.rows_replaced for ch in rep.series.values()):
-        console.print(f"rule: {rep.overlap_rule}", highlight=False)
+        out.print(f"rule: {rep.overlap_rule}", highlight=False)
     if rep.unchanged:
-        console.print(f"{len(rep.unchanged)} file(s) already in the store (same sha256): nothing to do", highlight=False)
+        out.print(f"{len(rep.unchanged)} file(s) already in the store (same sha256): nothing to do", highlight=False)
     if rep.skipped:
-        console.print(f"{len(rep.skipped)} file(s) skipped (not a market-data format): "
+        out.print(f"{len(rep.skipped)} file(s) skipped (not a market-data format): "
                       + ", ".join(Path(s).name for s in rep.skipped[:8]) + (" ..." if len(rep.skipped) > 8 else ""), highlight=False)
 
 
@@ -73,8 +81,9 @@ def status_cmd(
     if as_json:
         print_json(st)
         return
+    out = _stdout()
     if not st["series"]:
-        console.print(f"the store at {st['store']} is empty: import files with `gridminer data import PATH...` "
+        out.print(f"the store at {st['store']} is empty: import files with `gridminer data import PATH...` "
                       "or download with `gridminer data fetch`", highlight=False)
         return
     t = Table(title=f"store {st['store']}")
@@ -88,14 +97,14 @@ def status_cmd(
             for g in s["groups"]:
                 t.add_row(f"  {g['id']}", _short(g["first"]), _short(g["last"]), f"{g['rows']:,}",
                           f"{g['missing_intervals']:,}", str(g["duplicates"]), "", "")
-    console.print(t)
+    out.print(t)
     for name, s in st["series"].items():
         for g in s["groups"]:
             for gap in g["gaps"][:gaps]:
-                console.print(f"gap {name}{'/' + str(g['id']) if g['id'] is not None else ''}: "
+                out.print(f"gap {name}{'/' + str(g['id']) if g['id'] is not None else ''}: "
                               f"{_short(gap['from'])} .. {_short(gap['to'])} ({gap['missing']} missing, not filled)", highlight=False)
     if st["absent"]:
-        console.print("not in the store: " + ", ".join(st["absent"]), highlight=False)
+        out.print("not in the store: " + ", ".join(st["absent"]), highlight=False)
 
 
 @app.command("fetch")
@@ -128,10 +137,11 @@ def fetch_cmd(
     if as_json:
         print_json([r.to_dict() for r in reports])
         return
+    out = _stdout()
     for r in reports:
         for d in r.downloads:
-            console.print(f"downloaded {d['url']} -> {d['path']} (sha256 {d['sha256'][:12]}...)", highlight=False)
+            out.print(f"downloaded {d['url']} -> {d['path']} (sha256 {d['sha256'][:12]}...)", highlight=False)
         for i in r.imported:
-            console.print(f"imported {i['series']}: {i['rows']:,} rows {_short(i['first'])} .. {_short(i['last'])}", highlight=False)
+            out.print(f"imported {i['series']}: {i['rows']:,} rows {_short(i['first'])} .. {_short(i['last'])}", highlight=False)
         if r.unchanged:
-            console.print(f"{len(r.unchanged)} file(s) already in the store", highlight=False)
+            out.print(f"{len(r.unchanged)} file(s) already in the store", highlight=False)
