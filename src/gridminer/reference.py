@@ -14,6 +14,23 @@ import numpy as np
 __all__ = ["solve_lp", "participation_lp", "dispatch_step_lp"]
 
 
+_HIGHS = None
+
+
+def _highs():
+    """One silent HiGHS instance per process, cleared before each model (HiGHS prints its
+    banner when an instance is built; building one per call also costs more than the tiny
+    LPs here)."""
+    global _HIGHS
+    import highspy
+
+    if _HIGHS is None:
+        _HIGHS = highspy.Highs()
+        _HIGHS.setOptionValue("output_flag", False)
+    _HIGHS.clearModel()
+    return _HIGHS
+
+
 def solve_lp(
     cost: np.ndarray,
     col_lower: np.ndarray,
@@ -54,8 +71,7 @@ def solve_lp(
 
     cost = np.asarray(cost, dtype=float)
     n = cost.size
-    h = highspy.Highs()
-    h.setOptionValue("output_flag", False)
+    h = _highs()
     inf = highspy.kHighsInf
     lp = highspy.HighsLp()
     lp.num_col_ = n
@@ -63,22 +79,16 @@ def solve_lp(
     lp.col_lower_ = np.where(np.isinf(col_lower), -inf, col_lower).astype(float)
     lp.col_upper_ = np.where(np.isinf(col_upper), inf, col_upper).astype(float)
     if a_matrix is not None:
-        a = np.atleast_2d(np.asarray(a_matrix, dtype=float))
-        k = a.shape[0]
-        lp.num_row_ = k
+        from scipy.sparse import csc_matrix
+
+        a = csc_matrix(np.atleast_2d(np.asarray(a_matrix, dtype=float)))
+        lp.num_row_ = a.shape[0]
         lp.row_lower_ = np.where(np.isinf(row_lower), -inf, row_lower).astype(float)
         lp.row_upper_ = np.where(np.isinf(row_upper), inf, row_upper).astype(float)
-        # column-wise (CSC) storage of the dense matrix
-        starts, index, value = [0], [], []
-        for j in range(n):
-            nz = np.nonzero(a[:, j])[0]
-            index.extend(nz.tolist())
-            value.extend(a[nz, j].tolist())
-            starts.append(len(index))
         lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-        lp.a_matrix_.start_ = np.asarray(starts, dtype=np.int32)
-        lp.a_matrix_.index_ = np.asarray(index, dtype=np.int32)
-        lp.a_matrix_.value_ = np.asarray(value, dtype=float)
+        lp.a_matrix_.start_ = a.indptr.astype(np.int32)
+        lp.a_matrix_.index_ = a.indices.astype(np.int32)
+        lp.a_matrix_.value_ = a.data.astype(float)
     if maximize:
         lp.sense_ = highspy.ObjSense.kMaximize
     h.passModel(lp)
