@@ -232,7 +232,45 @@ def test_duplicate_rows_are_reported_with_their_lines(tmp_path, shared_data):
     with pytest.raises(DataFormatError, match=r"values\[0\] and values\[1\]"):
         bitcoin.read_blockchain_chart(j, "d.json")
     head = "interval_start_utc,interval_start_local,REGUP,REGDN\n"
-    t = _write(tmp_path, "t.csv", [head, "2022-01-01T06:00:00Z,x,1,2\n", "2022-01-01T07:00:00Z,x,1,2\n",
-                                   "2022-01-01T06:00:00Z,x,3,4\n"])
+    t = _write(tmp_path, "t.csv", [head, "2022-01-01T06:00:00Z,2022-01-01 00:00,1,2\n", "2022-01-01T07:00:00Z,2022-01-01 01:00,1,2\n",
+                                   "2022-01-01T06:00:00Z,2022-01-01 00:00,3,4\n"])
     with pytest.raises(DataFormatError, match=r"t.csv, line 4: .* at line 2 and line 4"):
         ercot.read_tidy_hourly(t)
+
+
+_TIDY_HEAD = "interval_start_utc,interval_start_local,delivery_date,hour_ending,repeated_hour_flag"
+
+
+def test_tidy_interval_end_columns_are_time_not_prices(tmp_path):
+    from gridminer.data.ercot import read_tidy_hourly
+
+    ok = _write(tmp_path, "e.csv", [f"{_TIDY_HEAD},interval_end_utc,REGUP\n",
+                                    "2022-01-01T06:00:00Z,2022-01-01 00:00,2022-01-01,1,N,2022-01-01T07:00:00Z,5.65\n",
+                                    "2022-01-01T07:00:00Z,2022-01-01 01:00,2022-01-01,2,N,2022-01-01T08:00:00Z,4.25\n"])
+    df = read_tidy_hourly(ok)
+    assert set(df["product"]) == {"REGUP"} and len(df) == 2
+    bad = _write(tmp_path, "e2.csv", [f"{_TIDY_HEAD},interval_end_utc,REGUP\n",
+                                      "2022-01-01T06:00:00Z,2022-01-01 00:00,2022-01-01,1,N,2022-01-01T07:00:00Z,5.65\n",
+                                      "2022-01-01T07:00:00Z,2022-01-01 01:00,2022-01-01,2,N,2022-01-01T09:00:00Z,4.25\n"])
+    with pytest.raises(DataFormatError, match=r"e2.csv, line 3: interval_end_utc 2022-01-01T09:00:00Z is not interval_start_utc \+ 60 min"):
+        read_tidy_hourly(bad)
+
+
+def test_tidy_local_start_checked_against_utc(tmp_path, shared_data):
+    from gridminer.data.ercot import read_tidy_hourly
+
+    lines = (shared_data / "ercot/as_prices/ercot_dam_as_mcpc_hourly_2022_2025_tidy.csv").read_text().splitlines(keepends=True)
+    assert lines[7418].startswith("2022-11-06T07:00:00Z,2022-11-06 01:00,2022-11-06,2,Y")  # file line 7419, CST 01:00
+    sub = [lines[0]] + lines[7410:7425]
+    assert len(read_tidy_hourly(_write(tmp_path, "ok.csv", sub))) > 0  # the repeated 01:00 is consistent
+    sub[9] = sub[9].replace(",2022-11-06 01:00,", ",2022-11-06 02:00,")  # line 7419's local start
+    with pytest.raises(DataFormatError, match=r"loc.csv, line 10: interval_start_local '2022-11-06 02:00' is not interval_start_utc in Central time \(expected 2022-11-06 01:00\)"):
+        read_tidy_hourly(_write(tmp_path, "loc.csv", sub))
+
+
+def test_tidy_spacing_message_lists_the_accepted_lengths(tmp_path):
+    from gridminer.data.ercot import read_tidy_hourly
+
+    p = _write(tmp_path, "sp.csv", ["interval_start_utc,HB_NORTH\n", "2021-02-07T06:00:00Z,1\n", "2021-02-07T06:10:00Z,2\n"])
+    with pytest.raises(DataFormatError, match=r"smallest spacing is 10 min; expected one of 5, 15, 30, 60 min"):
+        read_tidy_hourly(p)

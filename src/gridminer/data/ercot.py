@@ -60,6 +60,9 @@ __all__ = [
 WIDE_TIME = ("Delivery Date", "Hour Ending", "Repeated Hour Flag")
 LONG_TIME = ("DeliveryDate", "HourEnding")
 TIDY_TIME = ("interval_start_utc", "interval_start_local", "delivery_date", "hour_ending", "repeated_hour_flag")
+#: optional time columns of a tidy file (checked against interval_start_utc, never read as values)
+TIDY_END = ("interval_end_utc", "interval_end_local")
+TIDY_MINUTES = (5, 15, 30, 60)
 SPP_LONG = ("Delivery Date", "Hour Ending", "Repeated Hour Flag", "Settlement Point", "Settlement Point Price")
 RTM_LONG = ("Delivery Date", "Delivery Hour", "Delivery Interval", "Repeated Hour Flag",
             "Settlement Point Name", "Settlement Point Price")
@@ -435,6 +438,23 @@ def read_regulation_deployed(src, name: str | None = None) -> pd.DataFrame:
     return finish("ercot_regulation_deployed", pd.concat(parts, ignore_index=True), name)
 
 
+def _check_local(name: str, values, utc: pd.DatetimeIndex, field: str, where) -> None:
+    """A Central-time wall-clock column must be the UTC stamps in America/Chicago (naive or with offset)."""
+    s = pd.Series(np.asarray(values, dtype=object)).astype(str).str.strip()
+    t = pd.to_datetime(s, errors="coerce", format="ISO8601", utc=False)
+    if not isinstance(t.dtype, pd.DatetimeTZDtype) and t.dtype == object:  # mixed offsets (CDT/CST)
+        t = pd.to_datetime(s, errors="coerce", format="ISO8601", utc=True)
+    idx = pd.DatetimeIndex(t)
+    if idx.tz is not None:
+        idx = idx.tz_convert("America/Chicago").tz_localize(None)
+    want = pd.DatetimeIndex(utc).tz_convert("America/Chicago").tz_localize(None)
+    bad = np.asarray(idx.isna() | (idx != want))
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise DataFormatError(name, f"{field} {s.iloc[i]!r} is not interval_start_utc in Central time "
+                              f"(expected {want[i]:%Y-%m-%d %H:%M})", row=where(i))
+
+
 def read_tidy_hourly(src, name: str | None = None, series: str | None = None) -> pd.DataFrame:
     """Read the **derived** tidy/wide CSVs of shared/data (one column per product or point).
 
@@ -443,7 +463,11 @@ def read_tidy_hourly(src, name: str | None = None, series: str | None = None) ->
     (-> ``ercot_as_prices``) or per settlement point (-> ``ercot_dam_spp`` when hourly,
     ``ercot_rtm_spp`` when sub-hourly, unless ``series`` says otherwise). Where the ERCOT
     columns are present the UTC stamp is checked against them through
-    :func:`~gridminer.data.timestamps.ercot_interval_utc`; a disagreement raises.
+    :func:`~gridminer.data.timestamps.ercot_interval_utc`; a disagreement raises. The
+    interval length is the smallest spacing of ``interval_start_utc`` (5, 15, 30 or 60 min).
+    ``interval_start_local`` (wall clock in America/Chicago, naive or with offset) and the
+    optional ``interval_end_utc`` / ``interval_end_local`` are checked against the UTC start
+    and are never read as value columns.
 
     Returns
     -------
@@ -465,18 +489,31 @@ def read_tidy_hourly(src, name: str | None = None, series: str | None = None) ->
                 f"repeated_hour_flag ({df['delivery_date'].iloc[i]} HE{df['hour_ending'].iloc[i]} {df['repeated_hour_flag'].iloc[i]} -> {chk[i]})",
                 row=where(i),
             )
+    if "interval_start_local" in df.columns:
+        _check_local(name, df["interval_start_local"], start, "interval_start_local", where)
     uniq = np.unique(start.asi8)
     step_ns = int(np.min(np.diff(uniq))) if len(uniq) > 1 else 3_600_000_000_000
-    minutes = step_ns // 60_000_000_000
-    if minutes not in (5, 15, 30, 60):
-        raise DataFormatError(name, f"interval_start_utc: spacing of {minutes} min; expected 15 or 60")
-    values = [c for c in df.columns if c not in TIDY_TIME]
+    minutes = step_ns / 60_000_000_000
+    if minutes not in TIDY_MINUTES:
+        raise DataFormatError(name, f"interval_start_utc: smallest spacing is {minutes:g} min; expected one of "
+                              f"{', '.join(map(str, TIDY_MINUTES))} min")
+    step = pd.Timedelta(minutes=int(minutes))
+    if "interval_end_utc" in df.columns:
+        end_given = parse_utc_iso(name, df["interval_end_utc"], "interval_end_utc", where)
+        off = np.asarray(end_given != start + step)
+        if off.any():
+            i = int(np.flatnonzero(off)[0])
+            raise DataFormatError(name, f"interval_end_utc {df['interval_end_utc'].iloc[i]} is not interval_start_utc + "
+                                  f"{int(minutes)} min (the file's interval length)", row=where(i))
+    if "interval_end_local" in df.columns:
+        _check_local(name, df["interval_end_local"], start + step, "interval_end_local", where)
+    values = [c for c in df.columns if c not in TIDY_TIME + TIDY_END]
     if not values:
         raise DataFormatError(name, "no value columns besides the time stamps", row="line 1 (header)")
     is_as = all(c.upper() in AS_PRODUCTS for c in values)
     if series is None:
         series = "ercot_as_prices" if is_as else ("ercot_dam_spp" if minutes == 60 else "ercot_rtm_spp")
-    end = start + pd.Timedelta(minutes=int(minutes))
+    end = start + step
     idcol, vcol = ("product", "price_usd_per_mw") if series == "ercot_as_prices" else ("settlement_point", "price_usd_per_mwh")
     if series == "ercot_as_prices" and not is_as:
         bad = [c for c in values if c.upper() not in AS_PRODUCTS]
