@@ -198,3 +198,23 @@ def test_offline_switch(tmp_path, monkeypatch):
     monkeypatch.setenv("GRIDMINER_OFFLINE", "1")
     with pytest.raises(FetchError, match="GRIDMINER_OFFLINE is set"):
         data.fetch("btc_price", "2023-01-01", "2023-02-01", store=tmp_path / "s")
+
+
+def test_fetch_records_a_document_listed_twice_once(tmp_path, shared_data):
+    with _Server(shared_data) as srv:
+        srv.faults = {"truncate": set(), "503": set()}
+        name, body = srv.docs["900001"]
+        srv.docs["900003"] = (name.replace("DAMASMCPC_2022", "DAMASMCPC_2022_repost"), body)  # same bytes again
+        store = tmp_path / "store"
+        rep = data.fetch("ercot_as_prices", "2022-01-01", "2023-01-01", store=store, base_urls={"ercot": srv.url}, backoff=0.01)
+        assert len(rep.downloads) == 2
+        assert [i["source"].rsplit("!", 1)[-1] for i in rep.imported] == ["DAMASMCPC_2022.csv"]
+        assert len(rep.unchanged) == 1
+        assert len(data.status(store)["series"]["ercot_as_prices"]["sources"]) == 1
+
+
+@pytest.mark.parametrize("start, end, msg", [("not-a-date", "2023-01-01", "start: expected a date/time"),
+                                             ("2023-01-01", "2023-13-40", "end: expected a date/time")])
+def test_fetch_bad_dates_name_the_argument(tmp_path, start, end, msg):
+    with pytest.raises(ValueError, match=msg):
+        data.fetch("btc_difficulty", start, end, store=tmp_path / "s", base_urls={"blockchain": "http://127.0.0.1:9"})

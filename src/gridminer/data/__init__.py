@@ -139,30 +139,51 @@ def import_paths(paths, store=None, progress: bool = False, console=None) -> Imp
     s = Store(store)
     report = ImportReport(store=str(s.root))
     units = list(iter_units(paths))
-    known = {imp["sha256"] for imp in s.manifest()["imports"]}
-    parsed = []  # (unit, df) in import order
-    seen = set()
     bar = _progress(progress, console)
     with bar as pb:
         task = pb.add_task("importing", total=len(units)) if pb else None
-        for u in units:
+
+        def before(u):
             if pb:
                 pb.update(task, description=f"reading {u.name.rsplit('/', 1)[-1][:40]}")
-            if u.sha256 in known or u.sha256 in seen:
-                report.unchanged.append(u.name)
-            else:
-                df = read_unit(u)
-                if df is None:
-                    report.skipped.append(u.name)
-                else:
-                    parsed.append((u, df))
-                    seen.add(u.sha256)
+
+        def after(u):
             if pb:
                 pb.advance(task)
-        if pb:
-            pb.update(task, description="writing store")
-        _store_parsed(s, parsed, report)
+
+        _import_units(units, s, report, read=read_unit, before=before, after=after,
+                      storing=lambda: pb.update(task, description="writing store") if pb else None)
     return report
+
+
+def _import_units(units, s: Store, report: ImportReport, *, read, before=None, after=None, storing=None) -> None:
+    """Parse the new units and store them in one snapshot (shared by :func:`import_paths` and fetch).
+
+    A unit whose sha256 is already in the store, or already met earlier in ``units`` (the
+    same file twice in one call), is reported as unchanged and not read again. ``read(unit)``
+    returns a DataFrame or ``None`` (skipped: not a market-data format). ``before``/``after``
+    are called around each unit and ``storing`` once before the write (progress bars).
+    """
+    known = {imp["sha256"] for imp in s.manifest()["imports"]}
+    parsed = []  # (unit, df) in import order
+    seen = set()
+    for u in units:
+        if before:
+            before(u)
+        if u.sha256 in known or u.sha256 in seen:
+            report.unchanged.append(u.name)
+        else:
+            df = read(u)
+            if df is None:
+                report.skipped.append(u.name)
+            else:
+                parsed.append((u, df))
+                seen.add(u.sha256)
+        if after:
+            after(u)
+    if storing:
+        storing()
+    _store_parsed(s, parsed, report)
 
 
 def _store_parsed(s: Store, parsed: list, report: ImportReport) -> None:

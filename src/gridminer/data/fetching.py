@@ -203,11 +203,6 @@ def download(url: str, dest, *, client, retries: int = 4, backoff: float = 0.5, 
     return dest
 
 
-def _ts(value) -> pd.Timestamp:
-    t = pd.Timestamp(value)
-    return t.tz_localize("UTC") if t.tzinfo is None else t.tz_convert("UTC")
-
-
 def _select_docs(docs: list[dict], period: str, start: pd.Timestamp, end: pd.Timestamp) -> list[dict]:
     """Documents covering ``[start, end)``: yearly by the year in their name, daily by date."""
     chosen = []
@@ -281,7 +276,9 @@ def fetch_series(
     if series not in FETCHABLE:
         raise ValueError(f"series: {series!r} cannot be fetched; fetchable: {', '.join(FETCHABLE)}"
                          + ("" if series not in gd.SERIES else " (import it from your own files with `gridminer data import`)"))
-    t0, t1 = _ts(start), _ts(end)
+    t0, t1 = gd._ts("start", start), gd._ts("end", end)
+    if t0 is None or t1 is None:
+        raise ValueError("start and end are required for a download")
     if t1 <= t0:
         raise ValueError(f"end ({t1}) must be after start ({t0})")
     urls = {**DEFAULT_BASE_URLS, **(base_urls or {})}
@@ -339,22 +336,19 @@ def fetch_series(
     from gridminer.data.sources import iter_units
 
     rep = gd.ImportReport(store=str(s.root))
-    parsed = []
-    known = {imp["sha256"] for imp in s.manifest()["imports"]}
+    units, how = [], {}
     for url, path, reader in done:
-        units = [Unit(str(path), path.read_bytes(), True)] if reader else list(iter_units([path]))
-        for u in units:
-            if u.sha256 in known:
-                rep.unchanged.append(u.name)
-                continue
-            try:
-                df = reader(u.data, u.name, series=series) if reader else read_unit(u)
-            except DataFormatError as exc:
-                raise DataFormatError(exc.source, f"downloaded from {url}: {str(exc).split(': ', 1)[-1]}", exc.row) from exc
-            if df is None:
-                rep.skipped.append(u.name)
-            else:
-                parsed.append((u, df))
-    gd._store_parsed(s, parsed, rep)
+        for u in ([Unit(str(path), path.read_bytes(), True)] if reader else list(iter_units([path]))):
+            units.append(u)
+            how[id(u)] = (url, reader)
+
+    def read(u):
+        url, reader = how[id(u)]
+        try:
+            return reader(u.data, u.name, series=series) if reader else read_unit(u)
+        except DataFormatError as exc:
+            raise DataFormatError(exc.source, f"downloaded from {url}: {str(exc).split(': ', 1)[-1]}", exc.row) from exc
+
+    gd._import_units(units, s, rep, read=read)
     rep.downloads = [{"url": u, "path": str(p), "sha256": _sha256(p)} for u, p, _ in done]
     return rep
