@@ -103,7 +103,7 @@ def _chart_json(name: str, data: bytes, series: str | None):
     found = found or series
     if found is None:
         raise DataFormatError(name, f"blockchain.com chart JSON named {doc.get('name')!r}: unknown series; name it")
-    where = lambda i: f"values[{int(i)}]"  # noqa: E731 - the locator of a JSON point
+    where = lambda i: f"values[{int(i)}]"
     secs = to_float(name, pd.Series(x, dtype=object), "x", where, allow_empty=False)
     # full time stamps (not dates): parse_daily_dates then refuses a point off midnight, as for CSVs
     dates = pd.to_datetime(secs, unit="s").strftime("%Y-%m-%d %H:%M:%S")

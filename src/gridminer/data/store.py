@@ -48,7 +48,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from gridminer.data._common import FREQUENCIES, NS_UTC, ORIGIN_RANK, SCHEMAS, SERIES_KEYS
+from gridminer.data._common import (
+    FREQUENCIES,
+    NS_UTC,
+    ORIGIN_RANK,
+    SCHEMAS,
+    SERIES_KEYS,
+)
 
 __all__ = ["OVERLAP_RULE", "ImportReport", "SeriesChange", "Store", "store_path"]
 
