@@ -274,3 +274,27 @@ def test_tidy_spacing_message_lists_the_accepted_lengths(tmp_path):
     p = _write(tmp_path, "sp.csv", ["interval_start_utc,HB_NORTH\n", "2021-02-07T06:00:00Z,1\n", "2021-02-07T06:10:00Z,2\n"])
     with pytest.raises(DataFormatError, match=r"smallest spacing is 10 min; expected one of 5, 15, 30, 60 min"):
         read_tidy_hourly(p)
+
+
+def test_empty_file_in_a_folder_is_listed_as_empty(store, tmp_path):
+    folder = tmp_path / "in"
+    folder.mkdir()
+    (folder / "DAMASMCPC_2026.csv").write_bytes(b"")
+    (folder / "README.txt").write_text("notes\n")
+    rep = data.import_paths([folder], store=store)
+    assert rep.empty == [str(folder / "DAMASMCPC_2026.csv")] and rep.skipped == [str(folder / "README.txt")]
+
+
+@pytest.mark.parametrize("reader", ["read_blockchain_chart", "read_btc_price"])
+def test_empty_bitcoin_input_says_empty(reader):
+    from gridminer.data import bitcoin
+
+    with pytest.raises(DataFormatError, match=r"x.csv: the file is empty"):
+        getattr(bitcoin, reader)(b"", "x.csv")
+
+
+def test_length_mismatch_names_the_source():
+    from gridminer.data.timestamps import ercot_interval_utc
+
+    with pytest.raises(DataFormatError, match=r"^src.csv: delivery_date and hour_ending must have the same length"):
+        ercot_interval_utc(["2022-01-01", "2022-01-01"], ["01:00"], None, source="src.csv")

@@ -133,7 +133,12 @@ def test_rtm_uri(real_store):
 def test_status_real(real_store):
     st = data.status(real_store)
     s = st["series"]
-    assert s["ercot_as_prices"]["missing_intervals"] == 0 and s["ercot_as_prices"]["duplicates"] == 0
+    assert s["ercot_as_prices"]["missing_intervals"] == 0
+    # duplicates met across files: every row of the derived 2022-2025 copy (ERCOT's files win)
+    tidy = [src for src in s["ercot_as_prices"]["sources"] if src["source"].endswith("2022_2025_tidy.csv")]
+    assert tidy[0]["rows_in_store"] == 0 and tidy[0]["origin"] == "derived"
+    assert s["ercot_as_prices"]["duplicates"] == s["ercot_as_prices"]["superseded_rows"] == tidy[0]["rows_read"] > 100_000
+    assert all(g["duplicates"] == 0 for g in s["ercot_as_prices"]["groups"])  # none in the stored table
     assert s["ercot_as_prices"]["first"] == "2019-01-01T06:00:00+00:00"
     assert s["btc_price"]["missing_intervals"] == 1
     (gap,) = s["btc_price"]["groups"][0]["gaps"]

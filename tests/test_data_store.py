@@ -51,7 +51,7 @@ def test_overlap_later_file_wins_and_is_reported(tmp_path, f2025):
     st = data.status(s)["series"]["ercot_as_prices"]
     rows_in_store = {src["source"]: src["rows_in_store"] for src in st["sources"]}
     assert rows_in_store == {str(f2025): 12_235 - 10, str(fix): 10}
-    assert st["superseded_rows"] == 10 and st["duplicates"] == 0
+    assert st["superseded_rows"] == 10 and st["duplicates"] == 10  # met across the two files, resolved
     # within one import, the later argument wins
     s2 = tmp_path / "s2"
     data.import_paths([fix, f2025], store=s2)
@@ -218,3 +218,16 @@ def test_later_file_wins_within_a_rank(tmp_path, f2025):
     data.import_paths([a], store=s)
     data.import_paths([b], store=s)
     assert _he01_regup(s) == (4.0, str(b))
+
+
+def test_btc_price_hourly_previous_close_has_no_look_ahead(tmp_path):
+    s = tmp_path / "s"
+    p = tmp_path / "px.csv"
+    p.write_text("date,close\n2023-01-01,100\n2023-01-02,110\n2023-01-03,130\n")
+    data.import_paths([p], store=s)
+    hold = data.btc_price_hourly("2023-01-02", "2023-01-03", store=s)
+    prev = data.btc_price_hourly("2023-01-02", "2023-01-03", method="previous_close", store=s)
+    assert (hold["price_usd"] == 110).all() and hold.attrs["look_ahead"]  # D's close, set at D 24:00
+    assert (prev["price_usd"] == 100).all() and not prev.attrs["look_ahead"]  # D-1's close, known at D 00:00
+    first = data.btc_price_hourly("2023-01-01", "2023-01-02", method="previous_close", store=s)
+    assert first["price_usd"].isna().all() and first.attrs["missing_hours"] == 24  # no close before: NaN, not filled

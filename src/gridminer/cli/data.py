@@ -60,6 +60,9 @@ def import_cmd(
         out.print(f"rule: {rep.overlap_rule}", highlight=False)
     if rep.unchanged:
         out.print(f"{len(rep.unchanged)} file(s) already in the store (same sha256): nothing to do", highlight=False)
+    if rep.empty:
+        out.print(f"{len(rep.empty)} empty file(s) (no data, nothing imported): "
+                  + ", ".join(Path(s).name for s in rep.empty[:8]) + (" ..." if len(rep.empty) > 8 else ""), highlight=False)
     if rep.skipped:
         out.print(f"{len(rep.skipped)} file(s) skipped (not a market-data format): "
                       + ", ".join(Path(s).name for s in rep.skipped[:8]) + (" ..." if len(rep.skipped) > 8 else ""), highlight=False)
@@ -87,16 +90,16 @@ def status_cmd(
                       "or download with `gridminer data fetch`", highlight=False)
         return
     t = Table(title=f"store {st['store']}")
-    num = ("rows", "missing", "dup", "replaced", "files")
+    num = ("rows", "missing", "dup (resolved)", "files")
     for c in ("series / id", "first (UTC)", "last (UTC)", *num):
         t.add_column(c, justify="right" if c in num else "left", min_width=18 if c == "series / id" else None)
     for name, s in st["series"].items():
         t.add_row(name, _short(s["first"]), _short(s["last"]), f"{s['rows']:,}", f"{s['missing_intervals']:,}",
-                  str(s["duplicates"]), f"{s['superseded_rows']:,}", str(len(s["sources"])), style="bold")
+                  f"{s['duplicates']:,}", str(len(s["sources"])), style="bold")
         if len(s["groups"]) > 1:
             for g in s["groups"]:
                 t.add_row(f"  {g['id']}", _short(g["first"]), _short(g["last"]), f"{g['rows']:,}",
-                          f"{g['missing_intervals']:,}", str(g["duplicates"]), "", "")
+                          f"{g['missing_intervals']:,}", "", "")
     out.print(t)
     for name, s in st["series"].items():
         for g in s["groups"]:

@@ -175,7 +175,8 @@ def _import_units(units, s: Store, report: ImportReport, *, read, before=None, a
         else:
             df = read(u)
             if df is None:
-                report.skipped.append(u.name)
+                # found in a folder: an empty file is listed as such, anything else as skipped
+                (report.empty if not u.data.strip() else report.skipped).append(u.name)
             else:
                 parsed.append((u, df))
                 seen.add(u.sha256)
@@ -305,9 +306,11 @@ def status(store=None, *, max_gaps: int = 20) -> dict:
     dict
         ``{"store": path, "series": {name: {"first", "last", "rows", "missing_intervals",
         "duplicates", "superseded_rows", "groups": [per product/point ...], "sources": [...]}},
-        "absent": [...]}``. ``duplicates`` counts repeated (time, id) keys in the stored table
-        (0 unless the store was edited by hand: imports resolve overlaps); ``superseded_rows``
-        counts rows that overlapping later files replaced.
+        "absent": [...]}``. ``duplicates`` counts the (time, id) keys met more than once
+        across the imported files, i.e. the rows that the overlap rule set aside before
+        storing (``superseded_rows``: rows read from a file and not kept because another
+        file's row for the same interval won), plus any repeated key in the stored table
+        itself (``groups[].duplicates``; 0 unless the store was edited by hand).
         Gaps are listed (up to ``max_gaps`` per product/point), never filled.
     """
     from gridminer.data.store import coverage
@@ -329,14 +332,16 @@ def status(store=None, *, max_gaps: int = 20) -> dict:
              "rows_read": r["rows"], "rows_in_store": int(counts.get(r["id"], 0)), "first": r["first"], "last": r["last"]}
             for r in manifest["imports"] if r["series"] == series
         ]
+        superseded = int(sum(src["rows_read"] - src["rows_in_store"] for src in sources))
         out["series"][series] = {
             "first": df[tcol].min().isoformat() if len(df) else None,
             "last": df[tcol].max().isoformat() if len(df) else None,
             "rows": len(df),
             "missing_intervals": int(sum(g["missing_intervals"] for g in cov["groups"])),
-            "duplicates": int(sum(g["duplicates"] for g in cov["groups"])),
-            # rows read from a file but replaced by a later file for the same interval (overlaps)
-            "superseded_rows": int(sum(src["rows_read"] - src["rows_in_store"] for src in sources)),
+            # rows read from a file but superseded (overlap rule) by another file's row for the
+            # same interval and id: the duplicates met across imports, resolved before storing
+            "superseded_rows": superseded,
+            "duplicates": superseded + int(sum(g["duplicates"] for g in cov["groups"])),
             "groups": cov["groups"],
             "sources": sources,
         }
@@ -369,11 +374,16 @@ def btc_price_hourly(start, end, method: str = "hold", store=None) -> pd.DataFra
     ----------
     start, end : date-like
         ``[start, end)``, UTC (naive = UTC).
-    method : {"hold", "interpolate"}
+    method : {"hold", "previous_close", "interpolate"}
         ``hold``: every hour of UTC day *D* gets the close of *D* (the value a daily-data
-        study uses). ``interpolate``: linear in time between the close of *D-1* (taken at
-        *D* 00:00 UTC, when it was set) and the close of *D* (at *D+1* 00:00), evaluated at
-        each hour's midpoint.
+        study uses). **Look-ahead:** the close of *D* is set at the end of *D* (24:00 UTC),
+        so hour *h* of *D* sees a price from the future; a day-ahead bidder deciding on *D-1*
+        cannot know it. Use it for in-sample (realised) profit, not for decisions.
+        ``previous_close``: every hour of day *D* gets the close of *D-1*, the last close
+        known when *D* starts (no look-ahead; what an out-of-sample decision on *D* can use).
+        ``interpolate``: linear in time between the close of *D-1* (taken at *D* 00:00 UTC,
+        when it was set) and the close of *D* (at *D+1* 00:00), evaluated at each hour's
+        midpoint; it also looks ahead (to the close of *D*).
 
     Returns
     -------
@@ -384,20 +394,22 @@ def btc_price_hourly(start, end, method: str = "hold", store=None) -> pd.DataFra
     """
     from gridminer._validation import check_choice
 
-    check_choice("method", method, ("hold", "interpolate"))
+    check_choice("method", method, ("hold", "previous_close", "interpolate"))
     hours = _hours(start, end)
     days = hours.floor("D")
     px = load("btc_price", days.min() - pd.Timedelta(days=1), days.max() + pd.Timedelta(days=1), store=store)
     close = pd.Series(px["price_usd"].to_numpy(), index=pd.DatetimeIndex(px["date"]))
     today = close.reindex(days).to_numpy()
+    yday = close.reindex(days - pd.Timedelta(days=1)).to_numpy()
     if method == "hold":
         price = today
+    elif method == "previous_close":
+        price = yday
     else:
-        yday = close.reindex(days - pd.Timedelta(days=1)).to_numpy()
         w = ((hours - days) / pd.Timedelta(hours=24)).to_numpy(dtype=float) + 0.5 / 24
         price = yday + (today - yday) * w
     out = pd.DataFrame({"interval_start_utc": hours, "interval_end_utc": hours + pd.Timedelta(hours=1), "price_usd": price})
-    out.attrs.update(method=method, missing_hours=int(np.isnan(price).sum()))
+    out.attrs.update(method=method, look_ahead=method != "previous_close", missing_hours=int(np.isnan(price).sum()))
     return out
 
 

@@ -19,6 +19,7 @@ import pandas as pd
 
 from gridminer.data._common import (
     DataFormatError,
+    check_not_empty,
     csv_lines,
     finish,
     open_source,
@@ -55,6 +56,7 @@ def read_btc_price(src, name: str | None = None) -> pd.DataFrame:
         ``date`` (UTC day), ``price_usd`` (that day's close [USD/BTC]).
     """
     name, data = open_source(src, name)
+    check_not_empty(name, data)
     rows = sniff_header(data, 3)
     if rows and rows[0][:2] == ["Price", "Close"] and len(rows) > 2 and rows[1][:1] == ["Ticker"]:
         if rows[2][:1] != ["Date"]:
@@ -129,6 +131,7 @@ def read_blockchain_chart(src, name: str | None = None, series: str | None = Non
         :func:`gridminer.data.btc_difficulty_daily`).
     """
     name, data = open_source(src, name)
+    check_not_empty(name, data)
     if data.lstrip()[:1] == b"{":
         found, dates, values, where = _chart_json(name, data, series)
         vcol = CHART_COLUMNS[CHART_NAMES[found]][1]

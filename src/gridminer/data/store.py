@@ -99,6 +99,7 @@ class ImportReport:
     imported: list[dict] = field(default_factory=list)  # per file: name, series, rows, first, last
     unchanged: list[str] = field(default_factory=list)  # same sha256 already in the store
     skipped: list[str] = field(default_factory=list)  # not a market-data format (in folders)
+    empty: list[str] = field(default_factory=list)  # empty files found in folders (named ones raise)
     series: dict[str, SeriesChange] = field(default_factory=dict)
     downloads: list[dict] = field(default_factory=list)  # fetch only: url, path, sha256
     overlap_rule: str = OVERLAP_RULE

@@ -127,7 +127,7 @@ def ercot_interval_utc(
     n = len(dates)
     he = _parse_hour_ending(source, hour_ending, where)
     if len(he) != n:
-        raise ValueError("delivery_date and hour_ending must have the same length")
+        raise DataFormatError(source, f"delivery_date and hour_ending must have the same length (got {n} and {len(he)})")
     flag = _parse_flag(source, repeated_hour_flag, n, where)
     step = pd.Timedelta(minutes=interval_minutes)
     offset = pd.to_timedelta(he - 1, unit="h")
