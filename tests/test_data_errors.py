@@ -298,3 +298,20 @@ def test_length_mismatch_names_the_source():
 
     with pytest.raises(DataFormatError, match=r"^src.csv: delivery_date and hour_ending must have the same length"):
         ercot_interval_utc(["2022-01-01", "2022-01-01"], ["01:00"], None, source="src.csv")
+
+
+def test_hour_repeated_across_xlsx_sheets_names_both_rows(tmp_path):
+    openpyxl = pytest.importorskip("openpyxl")
+    from gridminer.data.ercot import read_dam_as_prices
+
+    wb = openpyxl.Workbook(write_only=True)
+    for sheet, rows in (("a", [("01/01/2022", "01:00", "N", 1.0), ("01/01/2022", "02:00", "N", 2.0)]),
+                        ("b", [("01/01/2022", "03:00", "N", 3.0), ("01/01/2022", "02:00", "N", 4.0)])):
+        ws = wb.create_sheet(sheet)
+        ws.append(["Delivery Date", "Hour Ending", "Repeated Hour Flag", "REGUP "])
+        for r in rows:
+            ws.append(list(r))
+    p = tmp_path / "two.xlsx"
+    wb.save(p)
+    with pytest.raises(DataFormatError, match=r"two.xlsx, sheet 'b' row 3: .* at sheet 'a' row 3 and sheet 'b' row 3"):
+        read_dam_as_prices(p)

@@ -292,16 +292,24 @@ def read_dam_as_prices(src, name: str | None = None) -> pd.DataFrame:
     name, data = open_source(src, name)
     if data[:4] == XLSX_MAGIC:
         sheets = _each_sheet(name, read_xlsx_sheets(data, name), WIDE_TIME, "NP4-181-ER")
-        df = pd.concat([_parse_wide_as(name, d, _sheet_where(s)) for s, d in sheets], ignore_index=True)
-        return finish("ercot_as_prices", df, name)
+        parts = [_parse_wide_as(name, d, _sheet_where(s)) for s, d in sheets]
+        # locator for finish(): position in the stacked parts -> sheet and row (an hour repeated across sheets)
+        bounds = np.cumsum([0] + [len(p) for p in parts])
+
+        def where(i):
+            k = int(np.searchsorted(bounds, int(i), side="right") - 1)
+            return _sheet_where(sheets[k][0])((int(i) - bounds[k]) % len(sheets[k][1]))
+
+        return finish("ercot_as_prices", pd.concat(parts, ignore_index=True), name, where=where)
     if "interval_start_utc" in (sniff_header(data, 1) or [[]])[0]:
         return read_tidy_hourly(data, name, series="ercot_as_prices")
     df = read_csv_text(name, data)
     if "AncillaryType" in df.columns:
         out = _parse_long(name, df, csv_lines(), "MCPC", "price_usd_per_mw", "NP4-188-CD DAM clearing prices for capacity")
-    else:
-        out = _parse_wide_as(name, df, csv_lines())
-    return finish("ercot_as_prices", out, name)
+        return finish("ercot_as_prices", out, name, where=csv_lines())
+    out = _parse_wide_as(name, df, csv_lines())
+    n = len(df)  # one block of n file rows per product column
+    return finish("ercot_as_prices", out, name, where=lambda i: csv_lines()(int(i) % n))
 
 
 def read_dam_spp(src, name: str | None = None) -> pd.DataFrame:
