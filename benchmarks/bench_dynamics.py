@@ -32,6 +32,8 @@ def _timeit(fn, repeat):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repeats, smaller sweep")
+    ap.add_argument("--network", action="store_true",
+                    help="also time the ANDES network backend (needs the 'dynamics' extra and the data)")
     args = ap.parse_args(argv)
 
     from gridminer.dynamics import sfr
@@ -70,6 +72,37 @@ def main(argv=None):
         print(f"{name:42s} {t * 1e3:12.2f} {ratio:16.1f}")
     print(f"goal: SFR 120-s scenario < 50 ms -> {'met' if t_numba < 0.05 else 'NOT met'} "
           f"({t_numba * 1e3:.2f} ms; {t_numba / 120 * 1e3:.3f} ms per simulated second)")
+    if args.network:
+        _network(scs, args.quick)
+
+
+def _network(scs, quick):
+    """ANDES 120-s closed-loop runs vs the matching SFR (same case and simplifications)."""
+    import os
+    from pathlib import Path
+
+    from gridminer.dynamics.network import andes_available, matching_sfr_scenario, simulate_network
+    from gridminer.dynamics.sfr import simulate_sfr
+
+    if not andes_available():
+        print("network: ANDES not installed, skipped")
+        return
+    root = Path(os.environ.get("GRIDMINER_SHARED_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
+    d = root / "grid" / "ACTIVSg2000"
+    print(f"\n{'network (ANDES), 120 s closed loop':36s} {'wall s':>8s} {'s/sim s':>8s} {'nadir':>9s} "
+          f"{'SFR nadir':>9s} {'Δ mHz':>7s} {'rec 0.036':>9s} {'SFR':>6s} {'rec 0.01':>9s} {'SFR':>6s}")
+    fmt = lambda v: "never" if v is None else f"{v:.1f}"  # noqa: E731
+    for name in (("miners",) if quick else ("existing", "fast_10x", "miners")):
+        sc = scs[name].model_copy(deep=True)
+        sc.network.raw, sc.network.dyr = str(d / "ACTIVSg2000.RAW"), str(d / "ACTIVSg2000_dynamics.dyr")
+        net = simulate_network(sc)
+        sfr = simulate_sfr(matching_sfr_scenario(sc))
+        a, b = net.metrics, sfr.metrics
+        wall = net.extra["wall_s"]
+        print(f"{name:36s} {wall:8.1f} {wall / sc.simulation.duration_s:8.3f} {a['nadir_hz']:9.4f} "
+              f"{b['nadir_hz']:9.4f} {1e3 * (a['nadir_hz'] - b['nadir_hz']):7.2f} {fmt(a['recovery_s_0036']):>9s} "
+              f"{fmt(b['recovery_s_0036']):>6s} {fmt(a['recovery_s_001']):>9s} {fmt(b['recovery_s_001']):>6s}")
+    print("goal: network <= 0.3 s per simulated second; nadir difference <= 10 mHz")
 
 
 if __name__ == "__main__":

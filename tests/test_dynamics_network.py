@@ -4,8 +4,8 @@ data; marked ``andes`` and ``slow``.
 Run: ``pip install 'gridminer[dynamics]'`` then ``python -m pytest -m andes tests/test_dynamics_network.py``
 (first run also generates ANDES code under ~/.andes).
 
-Status: the backend is incomplete (see ``gridminer.dynamics.network``, "Status"): machines at
-bus 7400 slip poles after the trip, so the comparison with the SFR is an expected failure.
+The network model has no excitation systems (see ``gridminer.dynamics.network``, "Status");
+the SFR it is compared with is :func:`matching_sfr_scenario` (same case, same simplifications).
 """
 
 from __future__ import annotations
@@ -77,8 +77,6 @@ def test_agc_hook_does_not_perturb_an_undisturbed_run(scenario):
     assert np.max(np.abs(ra.frequency_hz - 60.0)) < 1e-5
 
 
-@pytest.mark.xfail(strict=True, reason="incomplete backend: machines at bus 7400 slip poles after the trip "
-                                       "(no working excitation system for ACTIVSg2000 in ANDES 1.10)")
 def test_generation_trip_nadir_matches_sfr_from_same_case(scenario):
     from gridminer.dynamics.network import matching_sfr_scenario, simulate_network
     from gridminer.dynamics.sfr import simulate_sfr
@@ -87,4 +85,37 @@ def test_generation_trip_nadir_matches_sfr_from_same_case(scenario):
     sc.agc.enabled = False
     net = simulate_network(sc, tf_s=30.0)
     sfr = simulate_sfr(matching_sfr_scenario(sc))
-    assert abs(net.metrics["nadir_hz"] - sfr.metrics["nadir_hz"]) < 0.01
+    assert net.metrics["loss_mw"] == pytest.approx(477.299)
+    # stated tolerance: 5 mHz on the nadir (measured: well under 1 mHz), 1.5 s on its time
+    assert abs(net.metrics["nadir_hz"] - sfr.metrics["nadir_hz"]) < 0.005
+    assert abs(net.metrics["nadir_time_s"] - sfr.metrics["nadir_time_s"]) < 1.5
+    assert 59.88 < net.metrics["nadir_hz"] < 59.92
+
+
+def test_closed_loop_miners_follow_the_dispatch_engine(scenario):
+    from gridminer.dynamics.network import matching_sfr_scenario, simulate_network
+    from gridminer.dynamics.sfr import simulate_sfr
+
+    sc = scenario("miners")
+    net = simulate_network(sc, tf_s=30.0)
+    sfr = simulate_sfr(matching_sfr_scenario(sc))
+    i = int(np.searchsorted(net.t_s, 20.0))
+    j = int(np.searchsorted(sfr.t_s, 20.0))
+    # AGC steps at 8, 12, 16, 20 s: the miners have deployed most of the loss by 20 s, as in the SFR
+    assert net.resource_mw[i, 1] == pytest.approx(sfr.resource_mw[j, 1], rel=0.05)
+    assert net.resource_mw[i, 1] > 350.0
+    assert np.max(np.abs(np.diff(net.resource_mw[:, 1])) / np.diff(net.t_s)) <= 50.0 + 1e-6
+
+
+def test_closed_loop_recovery_matches_sfr(scenario):
+    from gridminer.dynamics.network import matching_sfr_scenario, simulate_network
+    from gridminer.dynamics.sfr import simulate_sfr
+
+    sc = scenario("fast_10x")
+    sc.simulation.duration_s = 80.0
+    net = simulate_network(sc)
+    sfr = simulate_sfr(matching_sfr_scenario(sc))
+    # stated tolerance: 2 s on the recovery times (measured ~0.4 s and ~0.1 s)
+    assert net.metrics["recovery_s_0036"] == pytest.approx(sfr.metrics["recovery_s_0036"], abs=2.0)
+    assert net.metrics["recovery_s_001"] == pytest.approx(sfr.metrics["recovery_s_001"], abs=2.0)
+    assert net.metrics["recovery_s_001"] < 75.0

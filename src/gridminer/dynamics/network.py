@@ -1,20 +1,24 @@
 """Network backend: the ACTIVSg2000 case in ANDES 1.10 (optional extra ``dynamics``).
 
-Status: INCOMPLETE
-------------------
-Loading, the record filter, the power flow, TDS initialisation, the trip, the mining loads
-and the 4-s AGC hook work, and an undisturbed run stays at 60 Hz. But after the generation
-loss the 86-MVA machine at bus 7400 (id 1, GENROU with H = 2.28 s, whose EXAC2 exciter is
-dropped) slips poles within a second, for every trip tried (buses 6078, 4030, 5302, 7389,
-6215). Keeping the loadable exciters and stabilizers (:data:`EXCITERS_TRIED`, with the
-records that fail initialisation removed by a second pass) makes the same machine slip poles
-1.35 s into an *undisturbed* run; a uniform SEXS exciter on every machine (K = 50, TE =
-0.05 s) did the same at 0.8 s, and replacing that machine by a classical GENCLS model
-(``classical=[(7400, "1")]``) only moves the pole slip to its neighbour (bus 7400 id 2)
-1.3 s after the trip. A frequency trace with a pole-slipping machine is not a
-result, so :func:`simulate_network` raises :class:`SimulationError`; what is missing is a
-working excitation system for the case (an EXAC2/EXPIC1/SCRX substitute such as SEXS with
-the records' gains, then the calibration against the SFR).
+Status
+------
+Works for the frequency study: loading, the record filter, the power flow (with the case's
+solved voltages as set points, see below), TDS initialisation, the trip, the mining loads and
+the 4-s AGC hook; a 120-s closed-loop run takes about 30 s (0.24 s per simulated second) and
+its nadir agrees with :func:`matching_sfr_scenario` to about 1 mHz and its recovery times
+to about half a second. Not represented:
+excitation systems and stabilizers. Keeping the loadable exciters and stabilizers
+(:data:`EXCITERS_TRIED`, minus the records that fail initialisation, removed by a second
+pass) makes machines slip poles within 2 s of an *undisturbed* run (GENROU_16), so the
+default keeps none (constant field voltage) -- fine for a 2-minute system-frequency study,
+not for voltage or angle stability.
+
+Power-flow set points: the RAW generators' scheduled voltages (VS = 1.0 at bus 7400) are
+not the solved voltages of the case (1.0259 there: the PSS/E solution had those units at
+their Q limits). ANDES does not enforce generator Q limits by default, so with VS the six
+units at bus 7400 absorbed 1,650 Mvar (30 times their limit), ran deeply under-excited and
+slipped poles after any trip. The PV and slack set points are therefore set to the RAW
+file's solved bus voltages, which reproduces the case's own operating point.
 
 What is simulated
 -----------------
@@ -22,12 +26,10 @@ What is simulated
   GENSAL -- ANDES loads GENSAL as GENROU). Frequency is the centre of inertia
   ``sum(H_i S_i w_i) / sum(H_i S_i)`` over in-service machines, computed at every step.
 * **Record filter (documented, reported in ``result.extra["filter"]``, never silent).**
-  ANDES 1.10 has no GGOV1 (367 records: the main governors), EXPIC1 or SCRX model, and the
-  supported exciters/HYGOV records of this case fail TDS initialisation (EXAC2 and ESST4B
-  outputs and HYGOV gates out of their limits). So:
+  ANDES 1.10 has no GGOV1 (367 records: the main governors), EXPIC1, SCRX or ESAC6A model,
+  and with the case's own HYGOV records the gates start out of their limits. So:
 
-  - every exciter and stabilizer record is dropped (constant field voltage: acceptable for a
-    system-frequency study over 2 minutes, not for voltage or angle stability);
+  - every exciter and stabilizer record is dropped (constant field voltage, see "Status");
   - every governor (GGOV1, IEEEG1, HYGOV) of a *responsive* unit (in service, at least 1 % of
     MBASE below Pmax, the definition of :mod:`.case`) is replaced by an ANDES ``TGOV1NDB``
     with the same droop R, lead/lag (:func:`.case.governed_units`: for GGOV1 the PI
@@ -36,9 +38,11 @@ What is simulated
     are dropped (they cannot raise output; starting them on their limiter makes the
     Newton iterations chatter and the step collapse to ~10 ms);
   - turbine lags and IEEEG1 reheat are therefore not represented in the network run.
-* Loads are made constant power in TDS (``PQ.config.p2p = 1``, ANDES's default is constant
-  impedance) so that the AGC can change the mining loads exactly: the network has **no load
-  damping** (D = 0). :func:`matching_sfr_scenario` builds the SFR scenario with the same
+* Loads: the case's loads become ANDES ``FLoad`` devices, ``P = P0 f^D`` (the scenario's
+  load damping D, voltage-independent) and ``Q = Q0 v^2``; with constant-power Q and no
+  exciters, voltages sag after the trip and collapse about 50 s later (the run stopped at
+  54-59 s in the "existing" scenario). The AGC's PQ devices (mining loads, regulation
+  injections) are constant power (``PQ.config.p2p = 1``) so that their power is exact. :func:`matching_sfr_scenario` builds the SFR scenario with the same
   simplifications for a like-for-like comparison.
 * Regulation resources: ``kind = "load"`` resources are PQ loads at their ``buses``
   consuming their Reg-Up capacity at the start, split in proportion to the case's load at
@@ -75,10 +79,8 @@ ANDES_MISSING = ("the network backend needs ANDES: pip install 'gridminer[dynami
                  "(andes==1.10.*); ANDES generates code under ~/.andes on first use (run "
                  "`andes prepare -i` once, or expect ~1-5 min on the first run)")
 
-INCOMPLETE = ("The ANDES network backend is incomplete: without a working excitation system for "
-              "ACTIVSg2000 (EXAC2/EXPIC1/SCRX have no ANDES 1.10 equivalent, and keeping the loadable "
-              "exciters destabilises the plant at bus 7400) machines slip poles; no frequency result is "
-              "returned. Use --backend sfr")
+INCOMPLETE = ("No frequency result is returned (the network model has no excitation systems; "
+              "see gridminer.dynamics.network, Status)")
 _MACHINES = ("GENROU", "GENSAL")
 _GOVERNORS = ("GGOV1", "IEEEG1", "HYGOV", "TGOV1")
 DROPPED_MODELS = {
@@ -87,9 +89,9 @@ DROPPED_MODELS = {
     "HYGOV": "HYGOV gates fail TDS initialisation in this case: replaced by TGOV1NDB",
     "TGOV1": "replaced by TGOV1NDB (deadband)",
 }
-_EXCITER_REASON = ("exciter dropped: no such model in ANDES 1.10 (EXPIC1, SCRX) or its records fail "
-                   "TDS initialisation in this case (EXAC2, EXAC1, ESAC1A: outputs/NaN out of range); "
-                   "the machine runs at constant field voltage")
+_EXCITER_REASON = ("exciter dropped (constant field voltage): EXPIC1, SCRX, ESAC6A have no ANDES 1.10 "
+                   "model; EXAC1/ESAC1A records give NaN at initialisation; with the loadable ones "
+                   "(ESST4B, EXAC2, IEEET1, ESDC1A/2A + IEEEST) machines slip poles in an undisturbed run")
 
 
 def andes_available() -> bool:
@@ -103,9 +105,8 @@ def andes_available() -> bool:
 
 EXCITERS_TRIED = ("ESST4B", "IEEET1", "ESDC1A", "ESDC2A", "EXAC2", "IEEEST")
 """Exciter/stabilizer models of this case that ANDES 1.10 can load. Kept (minus the records
-that fail initialisation, found by a second pass), the machine at bus 7400 id 1 slips poles
-about 1.35 s into an undisturbed run, so the default keeps no exciter (see the module
-docstring, "Status")."""
+that fail initialisation, found by a second pass), machines slip poles within 2 s of an
+undisturbed run, so the default keeps no exciter (see the module docstring, "Status")."""
 
 
 def filter_records(records, keep_exciters=(), drop=(), classical=()):
@@ -148,7 +149,7 @@ def filter_records(records, keep_exciters=(), drop=(), classical=()):
         if (r.model, r.bus, r.id) in drop:
             continue  # reported by the caller as an initialisation failure
         if r.model in stab:
-            reason = "stabilizer of a machine whose exciter is dropped"
+            reason = "stabilizer dropped with the exciters"
         else:
             reason = DROPPED_MODELS.get(r.model, _EXCITER_REASON)
         entry = report.setdefault(r.model, {"count": 0, "reason": reason})
@@ -249,11 +250,15 @@ def prepare_network(scenario, *, workdir=None, drop=(), classical=()):
     headroom = units["pmax_mw"] - units["p_mw"]
     resp = units[(units["governor"] != "") & (headroom >= 0.01 * units["mbase_mva"])]
     db_pu = scenario.grid.deadband_hz / scenario.grid.frequency_hz
+
+    def vmax_pu(u):
+        return float(max(u["pmax_mw"], u["p_mw"]) / u["mbase_mva"])
+
     for _, u in resp.iterrows():
         syn = syn_of[key[(int(u["bus"]), str(u["id"]).strip())]]
         ss.add("TGOV1NDB", dict(syn=syn, R=float(u["droop_pu"]), T1=max(float(u["valve_s"]), 0.05),
                                 T2=float(u["lead_s"]), T3=float(u["lag_s"]) if u["lag_s"] > 0 else 0.05,
-                                VMAX=float(max(u["pmax_mw"], u["p_mw"]) / u["mbase_mva"]), VMIN=0.0,
+                                VMAX=vmax_pu(u), VMIN=0.0,
                                 dbL=-db_pu, dbU=db_pu, Dt=0.0))
     g = scenario.event.generator
     k_trip = key[(g.bus, g.id.strip())]
@@ -291,7 +296,21 @@ def prepare_network(scenario, *, workdir=None, drop=(), classical=()):
             ss.add("PQ", dict(idx=name, name=name, bus=int(b), p0=base_mw * wj / sbase, q0=0.0))
             idx.append(name)
         res_pq.append({"idx": idx, "weights": w, "base_mw": base_mw})
+    d_load = scenario.grid.load_damping_pu
+    if d_load > 0:  # the case's own loads become frequency dependent: P = P0 f^D, Q = Q0 v^2
+        for idx in list(ss.PQ.idx.v):
+            if not str(idx).startswith("GM_"):
+                ss.add("FLoad", dict(pq=idx, kp=100.0, kq=100.0, ap=0.0, aq=2.0, bp=float(d_load), bq=0.0))
     ss.setup()
+    # voltage set points = the solved bus voltages of the RAW case: ANDES does not enforce the
+    # generators' Q limits by default, and with the RAW set points (VS = 1.0) the plant at bus
+    # 7400 absorbs 1,650 Mvar (each unit 30x its Q limit), is deeply under-excited and slips
+    # poles at the first disturbance. With the solved voltages the power flow is the case's own.
+    vm = case.buses.set_index("bus")["vm_pu"]
+    for mdl in (ss.PV, ss.Slack):
+        if mdl.n:
+            for idx, b in zip(list(mdl.idx.v), list(mdl.bus.v)):
+                mdl.alter("v0", idx, float(vm.loc[int(b)]))
     # the mining loads are part of the case's load: take them out of the existing loads at
     # their buses (in proportion), so that the power flow and the dispatch are unchanged
     pq_bus = np.asarray(ss.PQ.bus.v)
@@ -303,7 +322,7 @@ def prepare_network(scenario, *, workdir=None, drop=(), classical=()):
         for k, v in zip(sel, p0 - mw / sbase * p0 / p0.sum()):
             ss.PQ.alter("p0", pq_idx[k], float(v))
     ss.PQ.config.p2p, ss.PQ.config.p2i, ss.PQ.config.p2z = 1.0, 0.0, 0.0
-    ss.PQ.config.q2q, ss.PQ.config.q2i, ss.PQ.config.q2z = 1.0, 0.0, 0.0
+    ss.PQ.config.q2q, ss.PQ.config.q2i, ss.PQ.config.q2z = 0.0, 0.0, 1.0
     ss.PFlow.run()
     if not ss.PFlow.converged:
         raise SimulationError(f"{raw.name}: the power flow did not converge (ANDES Newton-Raphson)")
@@ -447,7 +466,7 @@ def simulate_network(scenario, *, controller=None, progress=None, tf_s: float | 
 def matching_sfr_scenario(scenario, case_params=None):
     """The SFR scenario with the network backend's simplifications, for comparison.
 
-    Same H and S (machines of the case), D = 0 (constant-power loads), the responsive
+    Same H and S (machines of the case), the scenario's D, the responsive
     governors with their droop, lead/lag and valve (>= 0.05 s) but no turbine lag or reheat,
     and the loss equal to the tripped generator's output.
     """
@@ -461,7 +480,7 @@ def matching_sfr_scenario(scenario, case_params=None):
     for g in p.governors:
         govs.append({**g, "turbine_s": 0.0, "reheat_time_s": 0.0, "hp_fraction": 1.0,
                      "valve_s": max(g["valve_s"], 0.05), "lag_s": g["lag_s"] if g["lag_s"] > 0 else 0.05})
-    data["grid"].update(base_mva=p.base_mva, inertia_h_s=p.inertia_h_s, load_damping_pu=0.0,
+    data["grid"].update(base_mva=p.base_mva, inertia_h_s=p.inertia_h_s,
                         load_mw=p.load_mw, online_generation_mw=p.online_generation_mw, governors=govs)
     g = scenario.event.generator
     if g is not None:
