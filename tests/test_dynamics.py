@@ -247,11 +247,14 @@ def test_cli_json_shape(tmp_path):
     assert load_scenario(tmp_path / "scenario_miners.toml") == load_scenario("miners")
 
 
-def test_cli_andes_backend_fails_clearly():
+def test_cli_andes_backend_fails_clearly(tmp_path, monkeypatch):
+    # without ANDES: the install hint; with ANDES but no case: which fields/paths are missing
     from typer.testing import CliRunner
 
     from gridminer.cli import app
 
+    monkeypatch.setenv("GRIDMINER_SHARED_DATA", str(tmp_path))
     res = CliRunner().invoke(app, ["simulate", "frequency", "--backend", "andes", "--scenario", "existing"])
     assert res.exit_code == 2
-    assert "ANDES" in res.output or "andes" in res.output
+    text = " ".join(res.output.split())
+    assert "pip install 'gridminer[dynamics]'" in text or "network.raw/network.dyr: not set" in text

@@ -6,7 +6,8 @@ Two interchangeable backends run one :class:`~gridminer.dynamics.scenario.Scenar
   frequency response -- swing equation, load damping, governors with droop, deadband,
   lead-lag, turbine lag and reheat -- with the 4-s AGC loop; about 2 ms per 120-s run.
 * ``"andes"`` (optional extra ``dynamics``, :mod:`gridminer.dynamics.network`): the
-  ACTIVSg2000 network in ANDES.
+  ACTIVSg2000 network in ANDES 1.10 with a documented record filter (no exciters), centre-
+  of-inertia frequency, the same AGC in a per-step hook; about 0.2 s per simulated second.
 
 :func:`simulate` dispatches on the backend; :mod:`.metrics` computes nadir, RoCoF and
 recovery times, :mod:`.sweep` the beta x loss sweep, :mod:`.figures` the figures and

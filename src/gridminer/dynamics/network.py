@@ -4,10 +4,10 @@ Status
 ------
 Works for the frequency study: loading, the record filter, the power flow (with the case's
 solved voltages as set points, see below), TDS initialisation, the trip, the mining loads and
-the 4-s AGC hook; a 120-s closed-loop run takes about 30 s (0.24 s per simulated second) and
-its nadir agrees with :func:`matching_sfr_scenario` to about 1 mHz and its recovery times
-to about half a second. Not represented:
-excitation systems and stabilizers. Keeping the loadable exciters and stabilizers
+the 4-s AGC hook; a 120-s closed-loop run takes 21-25 s here (0.18-0.21 s per simulated
+second), its nadir agrees with :func:`matching_sfr_scenario` to under 1 mHz and its recovery
+times to about half a second (docs/performance_dynamics.md). Not represented: excitation
+systems and stabilizers. Keeping the loadable exciters and stabilizers
 (:data:`EXCITERS_TRIED`, minus the records that fail initialisation, removed by a second
 pass) makes machines slip poles within 2 s of an *undisturbed* run (GENROU_16), so the
 default keeps none (constant field voltage) -- fine for a 2-minute system-frequency study,
@@ -35,20 +35,19 @@ What is simulated
     with the same droop R, lead/lag (:func:`.case.governed_units`: for GGOV1 the PI
     governor's equivalent lead Kp/Ki and lag (1 + R Kp)/(R Ki)), valve time constant
     (>= 0.05 s), VMAX = Pmax/MBASE and the scenario's deadband; governors of units at Pmax
-    are dropped (they cannot raise output; starting them on their limiter makes the
-    Newton iterations chatter and the step collapse to ~10 ms);
+    are dropped (they cannot raise output; with them starting on their limiter the step was
+    observed to collapse to ~10 ms);
   - turbine lags and IEEEG1 reheat are therefore not represented in the network run.
 * Loads: the case's loads become ANDES ``FLoad`` devices, ``P = P0 f^D`` (the scenario's
   load damping D, voltage-independent) and ``Q = Q0 v^2``; with constant-power Q and no
   exciters, voltages sag after the trip and collapse about 50 s later (the run stopped at
   54-59 s in the "existing" scenario). The AGC's PQ devices (mining loads, regulation
-  injections) are constant power (``PQ.config.p2p = 1``) so that their power is exact. :func:`matching_sfr_scenario` builds the SFR scenario with the same
-  simplifications for a like-for-like comparison.
+  injections) are constant power (``PQ.config.p2p = 1``) so that their power is exact.
+  :func:`matching_sfr_scenario` builds the SFR scenario with the same simplifications.
 * Regulation resources: ``kind = "load"`` resources are PQ loads at their ``buses``
   consuming their Reg-Up capacity at the start, split in proportion to the case's load at
-  those buses and **carved out of it** (the case's load is unchanged, so is the power flow;
-  adding 500 MW of new load in the Permian Basin instead makes this exciter-less model
-  unstable before the event); ``kind = "generation"``
+  those buses and **carved out of it** (the case's total load and its power flow are
+  unchanged; adding them as new load would move 500 MW onto the slack); ``kind = "generation"``
   resources are PQ injections spread over the buses of the responsive governed units in
   proportion to MBASE (or over their ``buses``). The AGC is the dispatch engine's
   :class:`~gridminer.dispatch.DispatchController`, stepped every ``agc.step_s`` from
@@ -63,7 +62,9 @@ What is simulated
 
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -79,7 +80,7 @@ ANDES_MISSING = ("the network backend needs ANDES: pip install 'gridminer[dynami
                  "(andes==1.10.*); ANDES generates code under ~/.andes on first use (run "
                  "`andes prepare -i` once, or expect ~1-5 min on the first run)")
 
-INCOMPLETE = ("No frequency result is returned (the network model has no excitation systems; "
+_NO_RESULT = ("No frequency result is returned (the network model has no excitation systems; "
               "see gridminer.dynamics.network, Status)")
 _MACHINES = ("GENROU", "GENSAL")
 _GOVERNORS = ("GGOV1", "IEEEG1", "HYGOV", "TGOV1")
@@ -440,9 +441,11 @@ def simulate_network(scenario, *, controller=None, progress=None, tf_s: float | 
     hook(0.0, ss)  # initial sample (and the AGC step at t = 0)
     ss.TDS.callpert = hook
     try:
-        ss.TDS.run()
+        # ANDES prints event messages on stdout; keep stdout clean for --json
+        with contextlib.redirect_stdout(sys.stderr):
+            ss.TDS.run()
     except SimulationError as exc:
-        raise SimulationError(f"{exc}. {INCOMPLETE}") from exc
+        raise SimulationError(f"{exc}. {_NO_RESULT}") from exc
     if ss.TDS.busted or not rec_t or float(np.asarray(ss.dae.t)) < tf - 1e-6:
         raise SimulationError(f"ANDES time-domain simulation stopped at t = {float(np.asarray(ss.dae.t)):.2f} s "
                               f"of {tf:.2f} s (did not converge); no truncated series is returned")
