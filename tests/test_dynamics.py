@@ -258,3 +258,25 @@ def test_cli_andes_backend_fails_clearly(tmp_path, monkeypatch):
     assert res.exit_code == 2
     text = " ".join(res.output.split())
     assert "pip install 'gridminer[dynamics]'" in text or "network.raw/network.dyr: not set" in text
+
+
+def test_cli_scenario_file_and_sweep(tmp_path):
+    from typer.testing import CliRunner
+
+    from gridminer.cli import app
+
+    sc = load_scenario("fast_10x")
+    sc.event.loss_mw = 300.0
+    sc.name = "small_loss"
+    p = save_toml(sc, tmp_path / "small.toml")
+    res = CliRunner().invoke(app, ["simulate", "frequency", "--json", "--scenario", str(p)])
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout[res.stdout.index("{"):])
+    assert list(data["scenarios"]) == ["small_loss"]
+    assert data["scenarios"]["small_loss"]["loss_mw"] == 300.0
+    res = CliRunner().invoke(app, ["simulate", "sweep", "--json", "--beta", "250,2000", "--loss", "477.3"])
+    assert res.exit_code == 0, res.output
+    rows = json.loads(res.stdout[res.stdout.index("{"):])["rows"]
+    assert [(r["beta_mw_per_hz"], r["ranking_001"]) for r in rows] == [(250.0, False), (2000.0, True)]
+    res = CliRunner().invoke(app, ["simulate", "sweep", "--beta", "abc"])
+    assert res.exit_code == 2 and "--beta: expected comma-separated numbers" in " ".join(res.output.split())
