@@ -39,14 +39,15 @@ def _root(
 
 
 def _register() -> None:
-    # One line per command group; each module defines ``app`` (a typer.Typer) or a command.
-    from gridminer.cli import mining
+    # Each module defines ``app`` (a typer.Typer group) or a single command function; the
+    # modules import only typer at top level, so this stays cheap.
+    from gridminer.cli import data, dispatch, mining, reproduce, simulate
 
     app.add_typer(mining.app, name="mining")
-    from gridminer.cli import simulate; app.add_typer(simulate.app, name="simulate")  # noqa: E702
-    from gridminer.cli import dispatch; app.command("dispatch")(dispatch.dispatch)  # noqa: E702
-    from gridminer.cli import reproduce; app.command("reproduce")(reproduce.reproduce)  # noqa: E702
-    from gridminer.cli import data; app.add_typer(data.app, name="data")  # noqa: E702
+    app.add_typer(data.app, name="data")
+    app.command("dispatch")(dispatch.dispatch)
+    app.add_typer(simulate.app, name="simulate")
+    app.command("reproduce")(reproduce.reproduce)
 
 
 _register()

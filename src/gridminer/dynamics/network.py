@@ -6,7 +6,7 @@ Works for the frequency study: loading, the record filter, the power flow (with 
 solved voltages as set points, see below), TDS initialisation, the trip, the mining loads and
 the 4-s AGC hook; a 120-s closed-loop run takes 21-25 s here (0.18-0.21 s per simulated
 second), its nadir agrees with :func:`matching_sfr_scenario` to under 1 mHz and its recovery
-times to about half a second (docs/performance_dynamics.md). Not represented: excitation
+times to about half a second (docs/performance.md, "Frequency dynamics"). Not represented: excitation
 systems and stabilizers. Keeping the loadable exciters and stabilizers
 (:data:`EXCITERS_TRIED`, minus the records that fail initialisation, removed by a second
 pass) makes machines slip poles within 2 s of an *undisturbed* run (GENROU_16), so the
