@@ -167,6 +167,49 @@ def test_out_of_sample_uses_only_past_days(demo_hourly):
     assert np.isnan(base.w_up[first]).all()
 
 
+def _rebuild(f):
+    return assemble_hourly(f["ercot_as_prices"], btc_price=f["btc_price"], btc_difficulty=f["btc_difficulty"],
+                           dam_spp=f["ercot_dam_spp"], as_procured=f["ercot_as_procured"],
+                           regulation_deployed=f["ercot_regulation_deployed"])
+
+
+def _perturb_future(f, cut, *, deployments=False):
+    """Copy of the demo frames with every series from operating/UTC day ``cut`` on changed."""
+    g = {k: v.copy() for k, v in f.items()}
+    for name, col in (("ercot_as_prices", "price_usd_per_mw"), ("ercot_dam_spp", "price_usd_per_mwh")):
+        t = pd.to_datetime(g[name]["interval_start_utc"], utc=True).dt.tz_convert("America/Chicago").dt.tz_localize(None)
+        g[name].loc[t >= cut, col] *= 7.0
+    for name, col in (("btc_price", "price_usd"), ("btc_difficulty", "difficulty")):
+        g[name].loc[pd.to_datetime(g[name]["date"]) >= cut, col] *= 2.0
+    if deployments:
+        t = pd.to_datetime(g["ercot_regulation_deployed"]["interval_start_utc"], utc=True).dt.tz_convert(
+            "America/Chicago").dt.tz_localize(None)
+        g["ercot_regulation_deployed"].loc[t >= cut, "deployed_mw"] *= 3.0
+    return g
+
+
+def test_out_of_sample_energy_from_machine_uses_difficulty_known_at_offer(demo_frames):
+    """Review #1: doubling the difficulty (and BTC, prices, DAM) from day `cut` on leaves every
+    out-of-sample decision up to and including day `cut` unchanged (J/TH energy, DAM electricity)."""
+    cut = pd.Timestamp("2021-06-15")
+    h = _rebuild(demo_frames)
+    h2 = _rebuild(_perturb_future(demo_frames, cut))
+    econ = Economics(mwh_per_btc=None, efficiency_j_per_th=29.5, electricity_usd_per_mwh=None)
+    dep, dep2 = deployment_rates(h, "paper_2022_flat"), deployment_rates(h2, "paper_2022_flat")
+    base = expected_worth(h, econ, dep, "out_of_sample")
+    moved = expected_worth(h2, econ, dep2, "out_of_sample")
+    upto = np.asarray(h["local_date"] <= cut)
+    assert np.isfinite(base.rho[upto]).sum() > 1000
+    np.testing.assert_array_equal(base.rho[upto], moved.rho[upto])
+    np.testing.assert_array_equal(base.choice()[upto], moved.choice()[upto])
+    later = np.asarray(h["local_date"] >= cut + pd.Timedelta(days=3))
+    assert not np.allclose(base.rho[later], moved.rho[later])
+    # the difficulty known at the offer of operating day d is that of UTC day d - 2
+    row = h.index[np.flatnonzero(np.asarray(h["local_date"] == cut))[0]]
+    d2 = demo_frames["btc_difficulty"].set_index("date")["difficulty"]
+    assert h.loc[row, "difficulty_known"] == pytest.approx(d2[cut - pd.Timedelta(days=2)])
+
+
 def test_trailing_mean_equals_explicit_window():
     days = pd.date_range("2022-01-01 06:00", periods=24 * 40, freq="h", tz="UTC")
     h = local_keys(days)

@@ -17,6 +17,8 @@ Columns of the hourly table (``NaN`` where the series is absent):
                             the day before the operating day): the close of UTC day
                             operating day − 2 [$/BTC]
 ``difficulty``              network difficulty of the UTC day (daily mean) [-]
+``difficulty_known``        last difficulty known at the offer deadline: that of UTC day
+                            operating day − 2, as for the BTC price [-]
 ``procured_regup_mw`` ...   procured Reg-Up / Reg-Down capacity [MW]
 ``deployed_regup_mw`` ...   deployed Reg-Up / Reg-Down power, hourly mean, ≥ 0 [MW]
 ``local_date``              operating day (America/Chicago) [datetime64 day]
@@ -34,6 +36,8 @@ __all__ = ["LOCAL_TZ", "PRODUCTS", "assemble_hourly", "local_keys", "select_peri
 
 LOCAL_TZ = "America/Chicago"
 PRODUCTS = ("REGUP", "REGDN", "RRS", "NSPIN", "ECRS")
+# daily series -> column of the value known at the day-ahead offer deadline
+_KNOWN = {"btc_price_usd": "btc_price_known_usd", "difficulty": "difficulty_known"}
 
 
 def local_keys(index: pd.DatetimeIndex) -> pd.DataFrame:
@@ -165,13 +169,12 @@ def assemble_hourly(
             # is extrapolated past the last stored day
             full = daily.reindex(pd.date_range(daily.index[0], daily.index[-1], freq="D")).ffill()
             out[col] = full.reindex(utc_day).to_numpy()
-            if col == "btc_price_usd":
-                op_day = pd.DatetimeIndex(idx.tz_convert(LOCAL_TZ).tz_localize(None).normalize())
-                out["btc_price_known_usd"] = full.reindex(op_day - pd.Timedelta(days=2)).to_numpy()
+            # known at the day-ahead offer (10:00 CT on d - 1): the value of UTC day d - 2
+            op_day = pd.DatetimeIndex(idx.tz_convert(LOCAL_TZ).tz_localize(None).normalize())
+            out[_KNOWN[col]] = full.reindex(op_day - pd.Timedelta(days=2)).to_numpy()
         else:
             out[col] = np.nan
-            if col == "btc_price_usd":
-                out["btc_price_known_usd"] = np.nan
+            out[_KNOWN[col]] = np.nan
 
     for frame, name, value, prefix in (
         (as_procured, "ercot_as_procured", "quantity_mw", "procured"),

@@ -12,7 +12,8 @@ provided and every result carries its label:
     For each operating day d and local hour h, only what is known at the day-ahead offer
     deadline (10:00 CT on d − 1): the mean of the same hour's clearing prices over the
     ``window_days`` operating days ending d − 1 (day d − 1 was cleared on d − 2), the last
-    BTC close known then (UTC day d − 2, column ``btc_price_known_usd``) and, for an hourly
+    BTC close and difficulty known then (UTC day d − 2, columns ``btc_price_known_usd`` and
+    ``difficulty_known``) and, for an hourly
     electricity price, the same trailing mean of the DAM price. Hours with fewer than
     ``min_days`` past days get no estimate (NaN: no offer).
 
@@ -88,17 +89,31 @@ class Economics:
         return f"{btc}; {e}; {lam}"
 
 
-def _energy_per_btc(hourly: pd.DataFrame, econ: Economics) -> np.ndarray:
+def _energy_per_btc(hourly: pd.DataFrame, econ: Economics, known_at_offer: bool = False) -> np.ndarray:
+    """Energy per BTC of each hour [MWh/BTC]; known at offer: from the difficulty of UTC day d − 2."""
     if econ.mwh_per_btc is not None:
         return np.full(len(hourly), float(as_float_array("mwh_per_btc", econ.mwh_per_btc, positive=True)))
-    diff = hourly["difficulty"].to_numpy(float)
-    if np.isnan(diff).any():
+    col = "difficulty_known" if known_at_offer else "difficulty"
+    if col not in hourly.columns:
+        raise ValueError(f"hourly: no column {col!r}; build the table with gridminer.casestudy.market.assemble_hourly")
+    diff = hourly[col].to_numpy(float)
+    if known_at_offer:
+        if np.isnan(diff).all():
+            raise ValueError("btc_difficulty: no difficulty known at the offer for any analysed hour "
+                             "(needed because mwh_per_btc is not fixed)")
+        # hours whose d − 2 difficulty is not stored get no estimate (NaN -> no offer)
+    elif np.isnan(diff).any():
         raise ValueError(
             f"btc_difficulty: missing for {int(np.isnan(diff).sum())} of {diff.size} hours "
             "(needed because mwh_per_btc is not fixed)"
         )
     subsidy = mining.block_subsidy_btc(hourly.index)
-    return np.asarray(mining.energy_per_btc_mwh(econ.efficiency_j_per_th, diff, subsidy_btc=subsidy, convention=econ.convention), float)
+    with np.errstate(invalid="ignore"):
+        e = np.full(diff.size, np.nan)
+        ok = ~np.isnan(diff)
+        e[ok] = np.asarray(mining.energy_per_btc_mwh(econ.efficiency_j_per_th, diff[ok], subsidy_btc=np.asarray(subsidy)[ok],
+                                                     convention=econ.convention), float)
+    return e
 
 
 def rate_of_return(hourly: pd.DataFrame, econ: Economics, *, known_at_offer: bool = False, window_days: int = 28) -> np.ndarray:
@@ -112,8 +127,9 @@ def rate_of_return(hourly: pd.DataFrame, econ: Economics, *, known_at_offer: boo
         Scenario.
     known_at_offer : bool
         ``False``: realised ρ (the hour's BTC close and DAM price). ``True``: ρ as a bidder
-        estimates it at the offer deadline (last known BTC close; trailing mean DAM price
-        of the same hour over ``window_days``).
+        estimates it at the offer deadline (last known BTC close and, for energy from J/TH,
+        last known difficulty, both of UTC day d − 2; trailing mean DAM price of the same
+        hour over ``window_days``).
     window_days : int
         Trailing window for the DAM-price estimate [days].
 
@@ -128,7 +144,7 @@ def rate_of_return(hourly: pd.DataFrame, econ: Economics, *, known_at_offer: boo
         Realised ρ with a BTC or DAM price missing in any hour (naming the series, the count
         and the first such hour).
     """
-    e = _energy_per_btc(hourly, econ)
+    e = _energy_per_btc(hourly, econ, known_at_offer)
     if econ.btc_price_usd is None:
         col = "btc_price_known_usd" if known_at_offer else "btc_price_usd"
         u = hourly[col].to_numpy(float)
@@ -152,7 +168,7 @@ def rate_of_return(hourly: pd.DataFrame, econ: Economics, *, known_at_offer: boo
                 raise ValueError(f"{what}: missing for {int(np.isnan(arr).sum())} of {arr.size} analysed hours "
                                  f"(first {first.isoformat()}); realised profits need every hour")
     # known at offer: hours without enough history stay NaN (no estimate -> no offer)
-    ok = ~(np.isnan(u) | np.isnan(lam))
+    ok = ~(np.isnan(u) | np.isnan(lam) | np.isnan(e))
     rho = np.full(len(hourly), np.nan)
     rho[ok] = np.asarray(mining.mining_rate_of_return_usd_per_mwh(u[ok], e[ok], lam[ok]), float)
     return rho
