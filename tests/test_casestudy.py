@@ -210,6 +210,38 @@ def test_out_of_sample_energy_from_machine_uses_difficulty_known_at_offer(demo_f
     assert h.loc[row, "difficulty_known"] == pytest.approx(d2[cut - pd.Timedelta(days=2)])
 
 
+def test_out_of_sample_measured_deployment_uses_only_days_before_the_offer(demo_frames):
+    """Review #2: tripling the measured deployments (and every other series) from day `cut` on
+    leaves the out-of-sample and CVaR decisions up to day `cut` unchanged, while the
+    full-span (in-sample) expected rate does move."""
+    cut = pd.Timestamp("2021-06-15")
+    h = _rebuild(demo_frames)
+    h2 = _rebuild(_perturb_future(demo_frames, cut, deployments=True))
+    dep, dep2 = deployment_rates(h), deployment_rates(h2)
+    assert dep.source == dep2.source == "measured"
+    upto = np.asarray(h["local_date"] <= cut)
+    assert not np.allclose(dep.expected_up[upto], dep2.expected_up[upto])  # in-sample uses the future
+    np.testing.assert_array_equal(dep.known_up[upto], dep2.known_up[upto])
+    np.testing.assert_array_equal(dep.known_dn[upto], dep2.known_dn[upto])
+    econ = Economics()
+    base = expected_worth(h, econ, dep, "out_of_sample")
+    moved = expected_worth(h2, econ, dep2, "out_of_sample")
+    np.testing.assert_array_equal(base.w_up[upto], moved.w_up[upto])
+    np.testing.assert_array_equal(base.w_dn[upto], moved.w_dn[upto])
+    strat = ("month_hour_out_of_sample", "risk_aware_cvar")
+    b1 = backtest(h, econ, dep, strategies=strat)
+    b2 = backtest(h2, econ, dep2, strategies=strat)
+    for s in strat:
+        np.testing.assert_array_equal(b1.c_up[s].to_numpy()[upto], b2.c_up[s].to_numpy()[upto])
+        np.testing.assert_array_equal(b1.c_dn[s].to_numpy()[upto], b2.c_dn[s].to_numpy()[upto])
+    # the known rate of day d, hour h is the mean of that hour over days up to d - 2
+    ru = (h["deployed_regup_mw"] / h["procured_regup_mw"]).clip(0, 1)
+    i = np.flatnonzero(np.asarray((h["local_date"] == cut) & (h["hour"] == 15)))[0]
+    past = (h["local_date"] <= cut - pd.Timedelta(days=2)) & (h["hour"] == 15)
+    assert -dep.known_up[i] == pytest.approx(ru[past].mean(), rel=1e-12)
+    assert np.isnan(dep.known_up[np.asarray(h["local_date"] < h["local_date"].min() + pd.Timedelta(days=2))]).all()
+
+
 def test_trailing_mean_equals_explicit_window():
     days = pd.date_range("2022-01-01 06:00", periods=24 * 40, freq="h", tz="UTC")
     h = local_keys(days)

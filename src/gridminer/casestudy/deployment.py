@@ -8,12 +8,16 @@ output:
 
 ``"measured"``
     ``ε_up[h] = −deployed_regup_mw / procured_regup_mw`` and ``ε_dn[h] = deployed_regdn_mw /
-    procured_regdn_mw`` hour by hour, clipped to [0, 1] in magnitude. The *expected* rate
-    used for decisions is the mean by local hour of day over the analysed span; the
-    *realised* rate of each hour is used to settle the backtest.
+    procured_regdn_mw`` hour by hour, clipped to [0, 1] in magnitude. Two expected rates:
+    ``expected_*`` (in-sample analysis, the paper's figures) is the mean by local hour of
+    day over the whole analysed span; ``known_*`` (out-of-sample decisions) is the mean by
+    local hour of day over the operating days up to d − 2 only (day d − 1 is still being
+    delivered at the offer deadline), falling back to the mean over all hours of those
+    days, NaN (no offer) before any measurement. The *realised* rate of each hour settles
+    the backtest.
 ``"paper_2022_flat"``
     The paper's Table I averages for 2022 as flat rates: Reg-Up 16 %, Reg-Down 25 %
-    (ε_up = −0.16, ε_dn = +0.25), expected = realised.
+    (ε_up = −0.16, ε_dn = +0.25), expected = known = realised.
 ``"dispatch"``
     Rates computed by :func:`gridminer.dispatch.simulate` from a frequency trace (when that
     module exists): the engine's ``deployment_rate_up`` / ``deployment_rate_dn`` as flat rates.
@@ -48,7 +52,8 @@ class DeploymentRates:
     Attributes
     ----------
     expected_up, expected_dn : ndarray
-        Rates a bidder assumes when deciding (ε_up ≤ 0, ε_dn ≥ 0), one per hour [-].
+        Rates assumed by the in-sample analysis (ε_up ≤ 0, ε_dn ≥ 0), one per hour [-]; with
+        measurements, the full-span mean by hour of day (uses the future: in-sample only).
     realised_up, realised_dn : ndarray
         Rates used to settle each hour of a backtest [-].
     source : str
@@ -57,6 +62,9 @@ class DeploymentRates:
         One sentence printed on every figure and in the report.
     by_hour_up, by_hour_dn : ndarray
         Expected rates by local hour of day 0..23 (for figures).
+    known_up, known_dn : ndarray or None
+        Rates known at the day-ahead offer deadline, for out-of-sample decisions, one per
+        hour [-] (NaN: none known yet). ``None`` = same as ``expected_*`` (flat rates).
     """
 
     expected_up: np.ndarray
@@ -67,12 +75,21 @@ class DeploymentRates:
     description: str
     by_hour_up: np.ndarray = field(default_factory=lambda: np.full(24, np.nan))
     by_hour_dn: np.ndarray = field(default_factory=lambda: np.full(24, np.nan))
+    known_up: np.ndarray | None = None
+    known_dn: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.known_up is None:
+            object.__setattr__(self, "known_up", self.expected_up)
+        if self.known_dn is None:
+            object.__setattr__(self, "known_dn", self.expected_dn)
 
     def subset(self, mask) -> DeploymentRates:
         """The rates of the rows selected by boolean ``mask`` (same source and description)."""
         m = np.asarray(mask, bool)
         return DeploymentRates(self.expected_up[m], self.expected_dn[m], self.realised_up[m], self.realised_dn[m],
-                               self.source, self.description, self.by_hour_up, self.by_hour_dn)
+                               self.source, self.description, self.by_hour_up, self.by_hour_dn,
+                               self.known_up[m], self.known_dn[m])
 
     @property
     def mean_up(self) -> float:
@@ -97,6 +114,29 @@ def _flat(n: int, up: float, dn: float, source: str, description: str) -> Deploy
     return DeploymentRates(eu, ed, eu, ed, source, description, np.full(24, float(up)), np.full(24, float(dn)))
 
 
+def _known_by_hour(hourly: pd.DataFrame, rate: np.ndarray, lag_days: int = 2) -> np.ndarray:
+    """Mean of ``rate`` at the same local hour over all operating days up to d − ``lag_days``.
+
+    Falls back to the mean over every hour of those days when the hour has no measurement
+    yet; NaN before the first measured day.
+    """
+    from gridminer.casestudy.market import day_hour_matrix
+
+    mat, di, hours = day_hour_matrix(hourly, rate)
+    arr = mat.to_numpy()
+    ok = ~np.isnan(arr)
+    s = np.cumsum(np.where(ok, arr, 0.0), axis=0)
+    n = np.cumsum(ok, axis=0).astype(float)
+    pad = np.zeros((lag_days, 24))
+    s = np.vstack([pad, s])[: arr.shape[0]]  # row d: days 0 .. d - lag_days
+    n = np.vstack([pad, n])[: arr.shape[0]]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        by_hour = np.where(n > 0, s / n, np.nan)
+        overall = s.sum(axis=1) / n.sum(axis=1)
+    known = np.where(np.isnan(by_hour), overall[:, None], by_hour)
+    return known[di, hours]
+
+
 def _measured(hourly: pd.DataFrame) -> DeploymentRates:
     with np.errstate(invalid="ignore", divide="ignore"):
         ru = hourly["deployed_regup_mw"].to_numpy(float) / hourly["procured_regup_mw"].to_numpy(float)
@@ -117,9 +157,11 @@ def _measured(hourly: pd.DataFrame) -> DeploymentRates:
         f" {len(hourly) - n_meas} of {len(hourly)} hours have no measurement and are settled at that mean (ASSUMPTION).")
     desc = (
         f"Deployment rates measured from the store (deployed/procured, {n_meas} hours); "
-        f"expected = mean by hour of day (Reg-Up {np.nanmean(ru):.0%}, Reg-Down {np.nanmean(rd):.0%} on average).{gap}"
+        f"expected = mean by hour of day (Reg-Up {np.nanmean(ru):.0%}, Reg-Down {np.nanmean(rd):.0%} on average; "
+        f"in-sample over the whole span, out-of-sample over the days up to d−2 only).{gap}"
     )
-    return DeploymentRates(exp_up, exp_dn, real_up, real_dn, "measured", desc, -by_up, by_dn)
+    return DeploymentRates(exp_up, exp_dn, real_up, real_dn, "measured", desc, -by_up, by_dn,
+                           -_known_by_hour(hourly, ru), _known_by_hour(hourly, rd))
 
 
 def deployment_rates(

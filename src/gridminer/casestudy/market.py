@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-__all__ = ["LOCAL_TZ", "PRODUCTS", "assemble_hourly", "local_keys", "select_period", "span_of"]
+__all__ = ["LOCAL_TZ", "PRODUCTS", "assemble_hourly", "day_hour_matrix", "local_keys", "select_period", "span_of"]
 
 LOCAL_TZ = "America/Chicago"
 PRODUCTS = ("REGUP", "REGDN", "RRS", "NSPIN", "ECRS")
@@ -204,3 +204,36 @@ def span_of(hourly: pd.DataFrame, column: str) -> dict:
     if s.empty:
         return {"available": False, "first": None, "last": None, "hours": 0}
     return {"available": True, "first": s.index[0].isoformat(), "last": s.index[-1].isoformat(), "hours": int(s.size)}
+
+
+def day_hour_matrix(hourly: pd.DataFrame, values) -> tuple[pd.DataFrame, np.ndarray, np.ndarray]:
+    """Values laid out as operating day × local hour (days since the first day, hours 0..23).
+
+    Parameters
+    ----------
+    hourly : DataFrame
+        Provides ``local_date`` and ``hour``.
+    values : array_like
+        One value per row of ``hourly`` (NaN = missing).
+
+    Returns
+    -------
+    mat : DataFrame
+        (n_days, 24) means; the repeated hour of a fall-back day is averaged; NaN = no value.
+    day_index, hours : ndarray of int64
+        Row and column of each row of ``hourly`` in ``mat``.
+    """
+    values = np.asarray(values, float)
+    days = hourly["local_date"].to_numpy("datetime64[D]")
+    hours = hourly["hour"].to_numpy(np.int64)
+    d0 = days.min()
+    di = (days - d0).astype(np.int64)
+    n_days = int(di.max()) + 1
+    s = np.zeros((n_days, 24))
+    n = np.zeros((n_days, 24))
+    ok = ~np.isnan(values)
+    np.add.at(s, (di[ok], hours[ok]), values[ok])  # fall-back day: the repeated hour is averaged
+    np.add.at(n, (di[ok], hours[ok]), 1.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mat = np.where(n > 0, s / np.maximum(n, 1), np.nan)
+    return pd.DataFrame(mat), di, hours

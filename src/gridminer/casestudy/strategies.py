@@ -34,12 +34,8 @@ import pandas as pd
 from gridminer import participation
 from gridminer._validation import as_float_array, check_choice
 from gridminer.casestudy.deployment import DeploymentRates
-from gridminer.casestudy.worth import (
-    Economics,
-    _day_hour_matrix,
-    expected_worth,
-    rate_of_return,
-)
+from gridminer.casestudy.market import day_hour_matrix
+from gridminer.casestudy.worth import Economics, expected_worth, rate_of_return
 
 __all__ = ["STRATEGIES", "STRATEGY_LABELS", "BacktestResult", "backtest", "cvar_allocation", "realised_worth", "settle"]
 
@@ -163,7 +159,7 @@ def cvar_allocation(
 
 def _trailing_samples(hourly: pd.DataFrame, values: np.ndarray, window_days: int, lag_days: int = 1) -> np.ndarray:
     """(N, window_days) same-hour values of the ``window_days`` days ending ``lag_days`` before each row."""
-    mat, di, hours = _day_hour_matrix(hourly, values)
+    mat, di, hours = day_hour_matrix(hourly, values)
     arr = mat.to_numpy()
     pad = np.full((window_days + lag_days, 24), np.nan)
     padded = np.vstack([pad, arr])
@@ -314,10 +310,10 @@ def backtest(
             su = _trailing_samples(hourly, hourly["regup_usd_per_mw"].to_numpy(float), window_days)
             sd = _trailing_samples(hourly, hourly["regdn_usd_per_mw"].to_numpy(float), window_days)
             rho = oos.rho[:, None]
-            su = np.asarray(participation.worth_up(su, rho, deployment.expected_up[:, None]), float)
-            sd = np.asarray(participation.worth_dn(sd, rho, deployment.expected_dn[:, None]), float)
+            su = np.asarray(participation.worth_up(su, rho, deployment.known_up[:, None]), float)
+            sd = np.asarray(participation.worth_dn(sd, rho, deployment.known_dn[:, None]), float)
             a, b = cvar_allocation(su, sd, alpha=cvar_alpha, risk_aversion=risk_aversion, step=cvar_step, min_samples=min_days)
-            ok = ~np.isnan(oos.rho)
+            ok = ~(np.isnan(oos.rho) | np.isnan(deployment.known_up) | np.isnan(deployment.known_dn))
             cu, cd = np.where(ok, a * cap, 0.0), np.where(ok, b * cap, 0.0)
             info[s] = "out_of_sample (trailing_days)"
         c_up[s], c_dn[s] = np.asarray(cu, float), np.asarray(cd, float)

@@ -15,7 +15,8 @@ provided and every result carries its label:
     BTC close and difficulty known then (UTC day d − 2, columns ``btc_price_known_usd`` and
     ``difficulty_known``) and, for an hourly
     electricity price, the same trailing mean of the DAM price. Hours with fewer than
-    ``min_days`` past days get no estimate (NaN: no offer).
+    ``min_days`` past days get no estimate (NaN: no offer). Measured deployment enters as
+    the rate known at the offer (``DeploymentRates.known_*``: days up to d − 2).
 
 The decision itself is :func:`gridminer.participation.optimal_choice` /
 :func:`~gridminer.participation.optimal_capacity`; nothing here re-derives it.
@@ -31,6 +32,7 @@ import pandas as pd
 from gridminer import mining, participation
 from gridminer._validation import as_float_array, check_choice
 from gridminer.casestudy.deployment import DeploymentRates
+from gridminer.casestudy.market import day_hour_matrix
 
 __all__ = [
     "INFORMATION_SETS",
@@ -198,22 +200,6 @@ def _cell_mean(values: np.ndarray, ids: np.ndarray, n_cells: int) -> np.ndarray:
         return np.where(n > 0, s / np.maximum(n, 1), np.nan)
 
 
-def _day_hour_matrix(hourly: pd.DataFrame, values: np.ndarray) -> tuple[pd.DataFrame, np.ndarray, np.ndarray]:
-    days = hourly["local_date"].to_numpy("datetime64[D]")
-    hours = hourly["hour"].to_numpy(np.int64)
-    d0 = days.min()
-    di = (days - d0).astype(np.int64)
-    n_days = int(di.max()) + 1
-    s = np.zeros((n_days, 24))
-    n = np.zeros((n_days, 24))
-    ok = ~np.isnan(values)
-    np.add.at(s, (di[ok], hours[ok]), values[ok])  # fall-back day: the repeated hour is averaged
-    np.add.at(n, (di[ok], hours[ok]), 1.0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mat = np.where(n > 0, s / np.maximum(n, 1), np.nan)
-    return pd.DataFrame(mat), di, hours
-
-
 OOS_METHODS = ("trailing_days", "same_month_previous_year")
 
 
@@ -254,7 +240,7 @@ def trailing_same_hour_mean(
     if window_days < 1 or min_days < 1 or min_days > window_days or lag_days < 0:
         raise ValueError("window_days/min_days/lag_days: need 1 <= min_days <= window_days and lag_days >= 0")
     v = as_float_array("values", values, allow_nan=True)
-    mat, di, hours = _day_hour_matrix(hourly, v)
+    mat, di, hours = day_hour_matrix(hourly, v)
     trail = mat.rolling(window_days, min_periods=min_days).mean().shift(lag_days).to_numpy()
     return trail[di, hours]
 
@@ -368,8 +354,9 @@ def expected_worth(
         epd = trailing_same_hour_mean(hourly, pdn, window_days=window_days, min_days=min_days)
     else:
         epu, epd = _previous_year_cell_mean(hourly, pu), _previous_year_cell_mean(hourly, pdn)
-    wu = np.asarray(participation.worth_up(epu, rho_hat, deployment.expected_up), float)
-    wd = np.asarray(participation.worth_dn(epd, rho_hat, deployment.expected_dn), float)
+    # deployment known at the offer (days up to d - 2), never the full-span mean
+    wu = np.asarray(participation.worth_up(epu, rho_hat, deployment.known_up), float)
+    wd = np.asarray(participation.worth_dn(epd, rho_hat, deployment.known_dn), float)
     return WorthEstimate("out_of_sample", wu, wd, epu, epd, rho_hat)
 
 
