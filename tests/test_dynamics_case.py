@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from gridminer.data.grid import read_dyr, read_raw
@@ -61,9 +63,56 @@ def test_derived_parameters_and_defaults_agree(case_files):
         for k in ("share", "droop_pu", "lead_s", "lag_s", "valve_s", "turbine_s", "reheat_time_s", "hp_fraction"):
             assert getattr(a, k) == pytest.approx(getattr(b, k), rel=1e-3, abs=1e-6), (a.name, k)
         assert a.headroom_mw == pytest.approx(b.headroom_mw, abs=0.5)
-    # GGOV1 PI governor with electrical-power droop: lead Kp/Ki = 10/2, lag (1 + R Kp)/(R Ki)
+    # GGOV1 PI governor with electrical-power droop: lead Kp/Ki = 10/2, lag (1 + R Kturb Kp)/
+    # (R Kturb Ki), MBASE-weighted median over the responsive units: 12.06 s (17.5 s without Kturb)
     gg = derived.governors[0]
-    assert (gg.lead_s, gg.lag_s) == (pytest.approx(5.0), pytest.approx((1 + 0.04 * 10) / (0.04 * 2)))
+    assert gg.lead_s == pytest.approx(5.0)
+    assert gg.lag_s == pytest.approx(12.0555, abs=1e-3)
+
+
+def _one_ggov1_case(droop, kp, ki, kturb):
+    import numpy as np
+    import pandas as pd
+
+    from gridminer.data.grid import DyrRecord, RawCase
+
+    gens = pd.DataFrame({"bus": [1], "id": ["1"], "p_mw": [50.0], "q_mvar": [0.0], "mbase_mva": [100.0],
+                         "status": [1], "pmax_mw": [100.0], "pmin_mw": [0.0]})
+    case = RawCase(path=Path("one.raw"), base_mva=100.0, frequency_hz=60.0, buses=pd.DataFrame({"bus": [1]}),
+                   loads=pd.DataFrame(columns=["bus", "id", "status", "p_mw", "q_mvar"]), generators=gens)
+    p = np.zeros(35)
+    p[2], p[6], p[7], p[12], p[13], p[15] = droop, kp, ki, 0.5, kturb, 0.5
+    recs = [DyrRecord(bus=1, model="GENROU", id="1", params=np.array([0, 0, 0, 0, 5.0, 0.0]), line=1),
+            DyrRecord(bus=1, model="GGOV1", id="1", params=p, line=2)]
+    return case, recs
+
+
+@pytest.mark.parametrize("droop,kp,ki,kturb", [(0.04, 10.0, 2.0, 1.5), (0.05, 4.0, 0.7, 1.3)])
+def test_ggov1_lead_lag_matches_closed_loop_pi(droop, kp, ki, kturb):
+    # Time-domain closed loop of the GGOV1 PI governor (Kturb in the loop): a unit step of -dw
+    # [pu]; valve v = Kp e + x, x' = Ki e, Pm = Kturb v, e = -dw - R Pm (electrical-power
+    # droop, Pe = Pm). The derived lead-lag step response (1/R)(1 - (1 - lead/lag) e^(-t/lag))
+    # must match it; without Kturb the lag is 17.5 s instead of 13.3 s for the first case.
+    import numpy as np
+    from scipy.integrate import solve_ivp
+
+    from gridminer.dynamics.case import governed_units
+
+    u = governed_units(*_one_ggov1_case(droop, kp, ki, kturb)).iloc[0]
+    assert u["droop_pu"] == pytest.approx(droop)
+
+    def pm_of(x):
+        return kturb * (kp + x) / (1.0 + droop * kturb * kp)
+
+    sol = solve_ivp(lambda t, x: ki * (1.0 - droop * pm_of(x)), (0.0, 40.0), [0.0],
+                    t_eval=[4.0, 10.0, 17.5, 40.0], rtol=1e-10, atol=1e-12)
+    pm = pm_of(sol.y[0])
+    t = sol.t
+    lead, lag = u["lead_s"], u["lag_s"]
+    model = (1.0 / droop) * (1.0 - (1.0 - lead / lag) * np.exp(-t / lag))
+    assert np.allclose(pm, model, rtol=1e-6)
+    if (droop, kturb) == (0.04, 1.5):
+        assert lag == pytest.approx(1.6 / 0.12)  # 13.33 s; 17.5 s if Kturb is dropped
 
 
 def test_scenario_buses_exist_in_case(raw):

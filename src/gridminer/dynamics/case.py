@@ -7,7 +7,8 @@ the parameters of the one-machine system frequency response model (:mod:`.sfr`):
   model (GENROU, GENSAL, GENCLS, GENTPJ). Generators without one (the wind/solar plants of
   ACTIVSg2000) bring no inertia and no governor.
 * ``inertia_h_s`` H on S -- ``sum(H_i * MBASE_i) / S`` (stored kinetic energy / S).
-* governors: GGOV1 (droop R, on Trate when Trate > 0, else MBASE), IEEEG1 (R = 1/K on MBASE),
+* governors: GGOV1 (droop R, on Trate when Trate > 0, else MBASE; PI lead Kp/Ki and lag
+  (1 + R Kturb Kp)/(R Kturb Ki) of the closed droop loop), IEEEG1 (R = 1/K on MBASE),
   HYGOV (permanent droop R on MBASE), TGOV1 (R on MBASE). A governed unit counts as
   *responsive* when its in-service output is at least 1 % of MBASE below its Pmax: a unit
   already at Pmax cannot raise output after a loss of generation, whatever its droop.
@@ -135,14 +136,18 @@ def governed_units(case, records) -> pd.DataFrame:
                 continue
             if r.model == "GGOV1":
                 # ICONs Rselect, Flag; CONs R(2), Tpelec, maxerr, minerr, Kpgov(6), Kigov(7), ...,
-                # Tact(12), Kturb, Wfnl, Tb(15), ..., Trate(29). PI governor on the droop error
-                # e = -dw - R*Pe: dPv/-dw = (1/R)(1 + s Kp/Ki)/(1 + s (1 + R Kp)/(R Ki)).
-                droop, kp, ki = p[2], p[6], p[7]
+                # Tact(12), Kturb(13), Wfnl, Tb(15), ..., Trate(29). PI governor C = Kp + Ki/s on
+                # the droop error e = -dw - R*Pe with Pe = Pm = Kturb * valve:
+                # dPm/-dw = Kturb C/(1 + R Kturb C)
+                #         = (1/R)(1 + s Kp/Ki)/(1 + s (1 + R Kturb Kp)/(R Kturb Ki)).
+                droop, kp, ki, kturb = p[2], p[6], p[7], p[13]
+                if not kturb > 0:
+                    raise ValueError(f"DYR line {r.line}: GGOV1 Kturb must be > 0, got {kturb}")
                 base = p[29] if p[29] > 0 else mbase
                 if ki > 0:
-                    lead, lag = kp / ki, (1.0 + droop * kp) / (droop * ki)
-                else:  # proportional only: steady gain Kp / (1 + R Kp)
-                    droop, lead, lag = (1.0 + droop * kp) / kp, 0.0, 0.0
+                    lead, lag = kp / ki, (1.0 + droop * kturb * kp) / (droop * kturb * ki)
+                else:  # proportional only: steady gain Kturb Kp / (1 + R Kturb Kp)
+                    droop, lead, lag = (1.0 + droop * kturb * kp) / (kturb * kp), 0.0, 0.0
                 vals = (base, droop, lead, lag, p[12], p[15], 0.0, 1.0)
             elif r.model == "IEEEG1":
                 # JBUS, M, K(2), T1(3), T2(4), T3(5), Uo, Uc, Pmax, Pmin, T4(10), K1(11), K2(12), T5(13)

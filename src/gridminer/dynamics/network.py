@@ -33,7 +33,7 @@ What is simulated
   - every governor (GGOV1, IEEEG1, HYGOV) of a *responsive* unit (in service, at least 1 % of
     MBASE below Pmax, the definition of :mod:`.case`) is replaced by an ANDES ``TGOV1NDB``
     with the same droop R, lead/lag (:func:`.case.governed_units`: for GGOV1 the PI
-    governor's equivalent lead Kp/Ki and lag (1 + R Kp)/(R Ki)), valve time constant
+    governor's equivalent lead Kp/Ki and lag (1 + R Kturb Kp)/(R Kturb Ki)), valve time constant
     (>= 0.05 s), VMAX = Pmax/MBASE and the scenario's deadband; governors of units at Pmax
     are dropped (they cannot raise output; with them starting on their limiter the step was
     observed to collapse to ~10 ms);

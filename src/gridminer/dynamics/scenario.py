@@ -83,7 +83,7 @@ def _activsg2000_governors() -> list[GovernorConfig]:
     # sfr_parameters_from_case(ACTIVSg2000.RAW, ACTIVSg2000_dynamics.dyr).governors, rounded
     return [
         GovernorConfig(name="GGOV1", share=0.30168, droop_pu=0.041842, headroom_mw=10096.0,
-                       lead_s=5.0, lag_s=17.5, valve_s=0.5, turbine_s=0.5),
+                       lead_s=5.0, lag_s=12.0555, valve_s=0.5, turbine_s=0.5),
         GovernorConfig(name="HYGOV", share=0.0038169, droop_pu=0.05, headroom_mw=675.5,
                        lead_s=2.682, lag_s=17.553, valve_s=0.33, turbine_s=0.2557),
         GovernorConfig(name="IEEEG1", share=0.10871, droop_pu=0.054722, headroom_mw=2265.0,
