@@ -175,3 +175,38 @@ def test_read_trace_gap_policies_are_logged(tmp_path, caplog):
     h = read_frequency_trace(p, gaps="hold")
     np.testing.assert_allclose(h.to_numpy(), [60.0, 60.0, 60.01, 60.01, 60.01, 60.04, 60.0])
     assert h.attrs["gap_policy"] == "hold" and h.attrs["gaps"][0][2] == 12.0
+
+
+def test_read_trace_short_gaps_in_fast_data_are_gaps(tmp_path, caplog):
+    # review D1: with 1-s data a 5-s hole (7 s -> 12 s) leaves the 4-s bin [8, 12) empty; it
+    # used to be interpolated silently because only holes > 6 s counted
+    secs = np.r_[0:8, 12:24]
+    p = _trace_csv(tmp_path, _iso(secs), 60 + 0.001 * secs)
+    with pytest.raises(ValueError, match=r"line 10: gap of 5 s"):
+        read_frequency_trace(p)
+    with caplog.at_level(logging.WARNING, logger="gridminer.data.traces"):
+        s = read_frequency_trace(p, gaps="interpolate")
+    assert "filled 1 gap(s) totalling 5 s" in caplog.text
+    assert len(s.attrs["gaps"]) == 1 and s.attrs["gaps"][0][2] == 5.0 and s.attrs["jitter_filled_bins"] == 0
+    # a 5-s hole that empties no bin (9 s -> 14 s) is still more than one step without data
+    secs = np.r_[0:10, 14:24]
+    with pytest.raises(ValueError, match=r"line 12: gap of 5 s"):
+        read_frequency_trace(_trace_csv(tmp_path, _iso(secs), 60 + 0 * secs, name="g.csv"))
+    # two missing 1-s samples (3-s interval) are neither
+    secs = np.r_[0:10, 12:24]
+    s = read_frequency_trace(_trace_csv(tmp_path, _iso(secs), 60 + 0 * secs, name="h.csv"))
+    assert s.attrs["gaps"] == [] and len(s) == 6
+
+
+def test_read_trace_jitter_holes_in_4s_data_are_counted_and_logged(tmp_path, caplog):
+    # 4-s data with jitter: 7.9 s -> 12.1 s leaves [8, 12) empty, explained by jitter, not a gap
+    secs = [0.0, 4.0, 7.9, 12.1, 16.0, 20.0]
+    p = _trace_csv(tmp_path, _iso(secs), [60.0, 60.0, 60.01, 60.03, 60.0, 60.0])
+    with caplog.at_level(logging.WARNING, logger="gridminer.data.traces"):
+        s = read_frequency_trace(p)
+    assert s.attrs["gaps"] == [] and s.attrs["jitter_filled_bins"] == 1
+    assert "1 4-s bin(s) left empty by sampling jitter" in caplog.text
+    np.testing.assert_allclose(s.to_numpy(), [60.0, 60.005, 60.0175, 60.03, 60.0, 60.0])  # bin [4, 8) = mean of 2
+    # one missing 4-s sample (8 s) is a gap
+    with pytest.raises(ValueError, match=r"line 4: gap of 8 s"):
+        read_frequency_trace(_trace_csv(tmp_path, _iso([0, 4, 12, 16]), [60.0] * 4, name="g.csv"))

@@ -106,24 +106,31 @@ def read_frequency_trace(path, *, step_s: float = 4.0, gaps: str = "error", tz: 
     step_s : float
         Dispatch step [s]; the sampling step of the file must be ``<= step_s``.
     gaps : {"error", "interpolate", "hold"}
-        A *gap* is two consecutive samples more than ``(1 + max_jitter) * step_s`` apart (at
-        least one whole dispatch step without a sample). ``"error"`` (default) raises naming
-        the row after the first gap; ``"interpolate"`` fills the missing steps linearly in time
-        and ``"hold"`` repeats the last sample -- both log a warning with the number and total
-        length of the gaps, and record them in ``result.attrs["gaps"]``.
+        With ``native`` the median sampling step, two consecutive samples ``dt`` apart form a
+        *gap* when ``dt > native * (1 + max_jitter)`` (longer than sampling jitter explains)
+        **and** either ``dt > step_s + max_jitter * native`` (more than one dispatch step
+        without data) or at least one whole ``step_s`` bin between them has no sample. So with
+        1-s data a 5-s hole is a gap, and so is any empty 4-s bin; with 4-s data one missing
+        sample (8 s) is. ``"error"`` (default) raises naming the row after the first gap;
+        ``"interpolate"`` fills the empty bins linearly in time and ``"hold"`` repeats the last
+        sample -- both log a warning with the number and total length of the gaps, and record
+        them in ``result.attrs["gaps"]``.
     tz : str
         Time zone of naive time stamps.
     max_jitter : float
-        Tolerated sampling jitter, as a fraction of ``step_s``.
+        Tolerated sampling jitter, as a fraction of the native sampling step.
 
     Returns
     -------
     pandas.Series
         ``frequency_hz`` [Hz] indexed by the UTC start of each ``step_s`` bin (bins aligned to
         the Unix epoch), the **mean** of the samples in the bin (a 4-s average, the quantity a
-        4-s dispatch acts on). Bins left empty by jitter (not a gap) are interpolated silently.
+        4-s dispatch acts on). A bin left empty by jitter alone (possible only when the
+        native step is close to ``step_s``: samples at 3.9 s and 8.1 s leave [4 s, 8 s) empty)
+        is not a gap: it is interpolated linearly, with a warning giving the count, and
+        counted in ``attrs["jitter_filled_bins"]``.
         ``attrs``: ``source``, ``native_step_s`` (median sampling step), ``gaps`` (list of
-        ``(start, end, seconds)``), ``gap_policy``.
+        ``(start, end, seconds)``), ``gap_policy``, ``jitter_filled_bins``.
 
     Raises
     ------
@@ -167,7 +174,11 @@ def read_frequency_trace(path, *, step_s: float = 4.0, gaps: str = "error", tz: 
         raise DataFormatError(name, f"sampling step {native:g} s (median) is longer than the {step_s:g}-s dispatch "
                               "step; the trace cannot be used for 4-s dispatch")
     step_ns = round(step_s * 1e9)
-    gap_idx = np.flatnonzero(dif > (1.0 + max_jitter) * step_ns)
+    native_ns = native * 1e9
+    bins = ns // step_ns
+    empties_bin = np.diff(bins) > 1  # at least one whole step_s bin without a sample
+    longer = dif > (1.0 + max_jitter) * native_ns  # not explained by sampling jitter
+    gap_idx = np.flatnonzero(longer & (empties_bin | (dif > step_ns + max_jitter * native_ns)))
     gap_list = [(ts[i], ts[i + 1], float(dif[i]) / 1e9) for i in gap_idx]
     if gap_list and gaps == "error":
         i = int(gap_idx[0]) + 1
@@ -177,7 +188,6 @@ def read_frequency_trace(path, *, step_s: float = 4.0, gaps: str = "error", tz: 
             f"({len(gap_list)} gap(s), {sum(g[2] for g in gap_list):g} s in total); pass gaps='interpolate' or "
             "'hold' (CLI --gaps) to fill them", row=where(i))
     # 4-s bin means, bins aligned to the epoch
-    bins = ns // step_ns
     uniq, inv = np.unique(bins, return_inverse=True)
     sums = np.bincount(inv, weights=freq)
     counts = np.bincount(inv)
@@ -197,12 +207,18 @@ def read_frequency_trace(path, *, step_s: float = 4.0, gaps: str = "error", tz: 
                 in_gap[a + 1:b] = True
             filled = np.where(in_gap, held, filled)
         vals = np.where(missing, filled, vals)
+    jitter = empties_bin & ~longer
+    n_jitter = int((np.diff(bins)[jitter] - 1).sum())
+    if n_jitter:
+        log.warning("%s: %d %g-s bin(s) left empty by sampling jitter (native step %g s) filled by linear "
+                    "interpolation; the first after %s", name, n_jitter, step_s, native, ts[int(np.argmax(jitter))])
     if gap_list:
         log.warning("%s: filled %d gap(s) totalling %g s by %s", name, len(gap_list),
                     sum(g[2] for g in gap_list), "linear interpolation" if gaps == "interpolate" else "holding the last sample")
     index = pd.DatetimeIndex(pd.to_datetime(grid * step_ns, utc=True), name="timestamp")
     s = pd.Series(vals, index=index, name="frequency_hz")
-    s.attrs.update(source=name, native_step_s=native, gaps=gap_list, gap_policy=gaps)
+    s.attrs.update(source=name, native_step_s=native, gaps=gap_list, gap_policy=gaps,
+                   jitter_filled_bins=n_jitter)
     return s
 
 
