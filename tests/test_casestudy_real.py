@@ -71,6 +71,36 @@ def test_fewer_profitable_hours_but_higher_mean_after_feb_2021(real, dep):
     assert after["mean_positive_usd_per_mw"] > before["mean_positive_usd_per_mw"]
 
 
+def test_mean_165_after_feb_2021_per_reading(real, dep):
+    """Paper: "the average is $165/MW profit after Feb. 2021" (undefined average). Each reading,
+    computed from the record (review #3 recomputed the per-hour ones independently); none of the
+    'after Feb 2021' readings is near 165, the whole span 2019-2022 is nearest (-7.7 %)."""
+    d = paper.potential_profit_definitions(real, Economics(), dep)
+    got = {k: (round(v["mean_positive_usd_per_mw"], 2), round(v["mean_all_usd_per_mw"], 2)) for k, v in d.items()}
+    assert got == {
+        "per_hour_from_2021-02": (769.45, 126.45),
+        "per_hour_from_2021-03": (52.71, 8.07),
+        "regup_only_from_2021-02": (762.63, 125.15),
+        "regup_only_from_2021-03": (52.70, 8.06),
+        "month_hour_cells_from_2021-02": (565.93, 133.28),
+        "month_hour_cells_from_2021-03": (33.86, 6.80),
+        "utc_hour_cells_from_2021-02": (579.20, 133.26),
+        "monthly_mean_btc_from_2021-02": (784.33, 126.56),
+        "monthly_mean_btc_from_2021-03": (53.88, 8.09),
+        "per_hour_from_2021-02_without_uri": (117.23, 18.42),
+        "per_hour_2022": (55.05, 11.61),
+        "per_hour_whole_span": (152.37, 68.04),
+    }
+    assert d["per_hour_from_2021-02"]["n"] == 16776 and d["per_hour_from_2021-02"]["n_positive"] == 2757
+    assert d["month_hour_cells_from_2021-02"]["n"] == 23 * 24
+    from gridminer.casestudy.reproduce import _findings
+
+    f = _findings({"potential_profit_definitions": d}, paper.potential_profit(real, Economics(), dep), None, None,
+                  None)["mean_potential_profit_after_split_usd_per_mw"]
+    assert f["holds"] is False and f["nearest_after_split"] == "per_hour_from_2021-02_without_uri"
+    assert f["definitions"]["per_hour_whole_span"]["deviation_from_paper"] == pytest.approx(152.37 / 165 - 1, abs=1e-4)
+
+
 def test_more_neither_as_btc_rises(real, dep):
     grids = paper.choice_grids(real, dep, Economics(), [20000.0, 60000.0, 100000.0])
     neither = [float((grids[k].to_numpy() == 0).mean()) for k in ("$20k/BTC", "$60k/BTC", "$100k/BTC")]

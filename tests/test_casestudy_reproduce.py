@@ -147,6 +147,9 @@ def test_reproduce_from_shared_data_end_to_end(tmp_path, shared_data):
     m = f["mean_potential_profit_after_split_usd_per_mw"]
     assert m["holds"] is False
     assert m["mean_positive_usd_per_mw"]["from 2021-02"] == pytest.approx(769.45, abs=0.01)
+    assert m["nearest_after_split"] == "per_hour_from_2021-02_without_uri"
+    assert results["potential_profit_definitions"]["per_hour_whole_span"]["mean_positive_usd_per_mw"] == pytest.approx(152.37, abs=0.01)
+    assert "per_hour_from_2021-02_without_uri" in text and "117.23" in text
     assert "is <b>NOT reproduced</b>" in text
     assert results["data_span"]["ercot_regulation_deployed"]["available"] is False
     import pandas as pd

@@ -208,6 +208,117 @@ def potential_profit(hourly: pd.DataFrame, econ: Economics, deployment: Deployme
     return {"values": values, "stats": stats}
 
 
+#: Winter Storm Uri, operating days left out by the "without Uri" reading of the $165/MW figure.
+URI_DAYS = ("2021-02-14", "2021-02-20")
+
+
+def potential_profit_definitions(hourly: pd.DataFrame, econ: Economics, deployment: DeploymentRates,
+                                 split: str = "2021-02-01") -> dict:
+    """The paper's "average $165/MW profit after Feb. 2021" under every plausible reading.
+
+    The paper does not say what is averaged. Each entry computes potential profit R* =
+    max(w_up, w_dn, 0) [$/MW] (Eq. max_reward; expected deployment) one way and reports the
+    mean over profitable units (R* > 0) and over all units:
+
+    ``per_hour_from_<split>`` / ``per_hour_from_<split+1 month>``
+        hourly R*, from the split month / from the month after (without the storm month).
+    ``regup_only_from_...``
+        hourly max(w_up, 0) (Reg-Up only).
+    ``month_hour_cells_from_...``
+        R* of the in-sample (year, month, local hour) cells: max(E[w_up], E[w_dn], 0).
+    ``utc_hour_cells_from_<split>``
+        the same with (year, month, UTC hour) cells.
+    ``monthly_mean_btc_from_...``
+        hourly R* with the BTC price replaced by its monthly mean.
+    ``per_hour_from_<split>_without_uri``
+        hourly R* from the split, leaving out operating days 2021-02-14 .. 2021-02-19.
+    ``per_hour_2022``, ``per_hour_whole_span``
+        hourly R* in 2022 only, and over the whole analysed table.
+
+    Returns
+    -------
+    dict
+        key -> ``{"definition", "units", "n", "n_positive", "mean_positive_usd_per_mw",
+        "mean_all_usd_per_mw"}``; means are ``None`` when nothing is averaged.
+    """
+    from gridminer.casestudy.worth import cell_ids, rate_of_return
+
+    pu = hourly["regup_usd_per_mw"].to_numpy(float)
+    pdn = hourly["regdn_usd_per_mw"].to_numpy(float)
+
+    def hourly_r(e, regup_only=False):
+        rho = rate_of_return(hourly, e)
+        wu = np.asarray(participation.worth_up(pu, rho, deployment.expected_up), float)
+        if regup_only:
+            return np.maximum(wu, 0.0)
+        wd = np.asarray(participation.worth_dn(pdn, rho, deployment.expected_dn), float)
+        return np.asarray(participation.max_reward(wu, wd, 1.0), float)
+
+    def cell_r(mask, utc=False):
+        sel = hourly.loc[mask]
+        if sel.empty:
+            return np.array([])
+        keys = sel.copy()
+        if utc:
+            keys["hour"] = sel.index.hour.astype(np.int32)
+        ids, cells = cell_ids(keys)
+        rho = rate_of_return(sel, econ)
+        wu = np.asarray(participation.worth_up(sel["regup_usd_per_mw"].to_numpy(float), rho, deployment.expected_up[mask]), float)
+        wd = np.asarray(participation.worth_dn(sel["regdn_usd_per_mw"].to_numpy(float), rho, deployment.expected_dn[mask]), float)
+        n = np.bincount(ids, minlength=len(cells))
+        ewu = np.bincount(ids, weights=wu, minlength=len(cells)) / n
+        ewd = np.bincount(ids, weights=wd, minlength=len(cells)) / n
+        return np.maximum(np.maximum(ewu, ewd), 0.0)
+
+    cut = pd.Timestamp(split).tz_localize("America/Chicago")
+    nxt = cut + pd.offsets.MonthBegin(1)
+    s0, s1 = split[:7], nxt.strftime("%Y-%m")
+    m0, m1 = np.asarray(hourly.index >= cut), np.asarray(hourly.index >= nxt)
+    day = hourly["local_date"]
+    uri = np.asarray((day >= pd.Timestamp(URI_DAYS[0])) & (day < pd.Timestamp(URI_DAYS[1])))
+    r = hourly_r(econ)
+    r_up = hourly_r(econ, regup_only=True)
+    per = pd.PeriodIndex.from_fields(year=hourly["year"].to_numpy(), month=hourly["month"].to_numpy(), freq="M")
+    r_mb = None
+    if econ.btc_price_usd is None:
+        mb = hourly.assign(btc_price_usd=hourly["btc_price_usd"].groupby(per).transform("mean"))
+        rho_mb = rate_of_return(mb, econ)
+        wu = np.asarray(participation.worth_up(pu, rho_mb, deployment.expected_up), float)
+        wd = np.asarray(participation.worth_dn(pdn, rho_mb, deployment.expected_dn), float)
+        r_mb = np.asarray(participation.max_reward(wu, wd, 1.0), float)
+
+    entries = [
+        (f"per_hour_from_{s0}", f"hourly R*, local days from {split}", "hour", r[m0]),
+        (f"per_hour_from_{s1}", f"hourly R*, local days from {nxt.date()} (storm month left out)", "hour", r[m1]),
+        (f"regup_only_from_{s0}", f"hourly max(w_up, 0), from {split}", "hour", r_up[m0]),
+        (f"regup_only_from_{s1}", f"hourly max(w_up, 0), from {nxt.date()}", "hour", r_up[m1]),
+        (f"month_hour_cells_from_{s0}", f"max(E[w_up], E[w_dn], 0) of (year, month, local hour) cells from {split}",
+         "cell", cell_r(m0)),
+        (f"month_hour_cells_from_{s1}", f"the same from {nxt.date()}", "cell", cell_r(m1)),
+        (f"utc_hour_cells_from_{s0}", f"max(E[w_up], E[w_dn], 0) of (year, month, UTC hour) cells from {split}",
+         "cell", cell_r(m0, utc=True)),
+    ]
+    if r_mb is not None:
+        entries += [
+            (f"monthly_mean_btc_from_{s0}", f"hourly R* with the monthly-mean BTC price, from {split}", "hour", r_mb[m0]),
+            (f"monthly_mean_btc_from_{s1}", f"the same from {nxt.date()}", "hour", r_mb[m1]),
+        ]
+    entries += [
+        (f"per_hour_from_{s0}_without_uri", f"hourly R* from {split} without local days {URI_DAYS[0]}..{URI_DAYS[1]} (exclusive)",
+         "hour", r[m0 & ~uri]),
+        ("per_hour_2022", "hourly R*, local year 2022", "hour", r[np.asarray(hourly["year"] == 2022)]),
+        ("per_hour_whole_span", "hourly R* over the whole analysed span (not 'after Feb 2021')", "hour", r),
+    ]
+    out = {}
+    for key, definition, unit, v in entries:
+        v = v[~np.isnan(v)]
+        pos = v[v > 0]
+        out[key] = {"definition": definition, "units": unit, "n": int(v.size), "n_positive": int(pos.size),
+                    "mean_positive_usd_per_mw": float(pos.mean()) if pos.size else None,
+                    "mean_all_usd_per_mw": float(v.mean()) if v.size else None}
+    return out
+
+
 def profit_margin_example(hourly: pd.DataFrame, econ: Economics, deployment: DeploymentRates, start: str, end: str) -> pd.DataFrame:
     """Fig. profit_margin_example data: Reg-Up price vs the expected loss of mining profit.
 

@@ -127,7 +127,7 @@ def render_report(results: dict, config: dict, note: str) -> str:
     # findings -----------------------------------------------------------------------------
     parts.append("<h2>The paper's findings, checked</h2><table><tr><th>finding (paper)</th><th>here</th><th>numbers</th></tr>")
     for k, f in r.get("findings", {}).items():
-        nums = {kk: vv for kk, vv in f.items() if kk not in ("holds", "paper")}
+        nums = {kk: vv for kk, vv in f.items() if kk not in ("holds", "paper", "definitions")}  # definitions: own table
         parts.append(f"<tr><td>{_e(f.get('paper'))}</td><td>{_holds(f.get('holds'))}</td><td><small>{_kv(nums)}</small></td></tr>")
     parts.append("</table>")
     # Table I -----------------------------------------------------------------------------
@@ -241,8 +241,17 @@ def _mean165(r: dict) -> str:
         return ""
     got = ", ".join(f"${v:,.0f}/MW ({_e(k)})" for k, v in f["mean_positive_usd_per_mw"].items() if v is not None)
     verdict = "reproduced" if f["holds"] else "NOT reproduced"
+    rows = "".join(
+        f'<tr><td>{_e(k)}</td><td><small>{_e(d["definition"])}</small></td><td class="num">{_fmt(d["mean_positive_usd_per_mw"])}</td>'
+        f'<td class="num">{_fmt(d["mean_all_usd_per_mw"])}</td><td class="num">{_fmt(d["deviation_from_paper"], 1, True)}</td></tr>'
+        for k, d in (f.get("definitions") or {}).items())
+    table = ("<p>Every reading of the paper's (undefined) average, computed from the store:</p><table><tr><th>reading</th>"
+             "<th>definition</th><th>mean of profitable units [$/MW]</th><th>mean of all units [$/MW]</th>"
+             f"<th>vs $165</th></tr>{rows}</table>") if rows else ""
+    near = f.get("nearest_after_split")
+    near_txt = f" Nearest reading of 'after Feb 2021': {_e(near)}." if near else ""
     return (f"<p>The paper's average of $165/MW after Feb 2021 is <b>{verdict}</b> here: mean of the profitable hours "
-            f"{got}. {_e(f.get('note', ''))}.</p>")
+            f"{got}.{near_txt} {_e(f.get('note', ''))}.</p>{table}")
 
 
 def _share_table(t: dict) -> str:

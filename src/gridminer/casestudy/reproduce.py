@@ -388,6 +388,7 @@ def run(cfg: ReproduceConfig, out: str | Path, *, console=None, progress: bool =
             if "btc_price" not in missing and len(hourly):
                 pot = paper.potential_profit(hourly, econ, dep, cfg.split)
                 results["potential_profit"] = pot["stats"]
+                results["potential_profit_definitions"] = paper.potential_profit_definitions(hourly, econ, dep, cfg.split)
                 ex_mask = np.asarray((hourly_all["local_date"] >= pd.Timestamp(cfg.example_start))
                                      & (hourly_all["local_date"] < pd.Timestamp(cfg.example_end)))
                 if ex_mask.any() and hourly_all.loc[ex_mask, "btc_price_usd"].notna().all():
@@ -559,6 +560,12 @@ def _write_tables(tdir: Path, hourly, econ, dep, grids, bt, sw_e, sw_l, cfg: Rep
     return out
 
 
+#: Paper, Section "Viability Analysis": "the average is $165/MW profit after Feb. 2021".
+PAPER_MEAN_AFTER_SPLIT_USD_PER_MW = 165.0
+#: Relative deviation within which that figure counts as reproduced by some reading of it.
+MEAN_165_TOLERANCE = 0.05
+
+
 def _findings(results: dict, pot, grids, sw_e, cfg: ReproduceConfig, hourly: pd.DataFrame | None = None) -> dict:
     """The paper's qualitative findings, each with ``holds`` (bool or None) and the numbers behind it."""
     out = {}
@@ -566,14 +573,28 @@ def _findings(results: dict, pot, grids, sw_e, cfg: ReproduceConfig, hourly: pd.
         st = pot["stats"]
         keys = [k for k in st if k != "all" and "without" not in k]
         without = next((k for k in st if "without" in k), None)
-        if without is not None and st[without]["hours"]:
+        defs = results.get("potential_profit_definitions") or {}
+        if without is not None and st[without]["hours"] and defs:
             got = {k: st[k]["mean_positive_usd_per_mw"] for k in (keys[-1], without)}
+            # every reading of "average after Feb 2021" (the paper does not define it), each with its
+            # deviation from $165/MW; the whole-span reading is listed but is not "after Feb 2021"
+            table = {k: {"mean_positive_usd_per_mw": d["mean_positive_usd_per_mw"], "mean_all_usd_per_mw": d["mean_all_usd_per_mw"],
+                         "deviation_from_paper": None if d["mean_positive_usd_per_mw"] is None
+                         else d["mean_positive_usd_per_mw"] / PAPER_MEAN_AFTER_SPLIT_USD_PER_MW - 1.0,
+                         "definition": d["definition"]} for k, d in defs.items()}
+            after = {k: v for k, v in table.items() if k != "per_hour_whole_span" and v["deviation_from_paper"] is not None}
+            nearest = min(after, key=lambda k: abs(after[k]["deviation_from_paper"])) if after else None
             out["mean_potential_profit_after_split_usd_per_mw"] = {
-                "holds": bool(any(v is not None and abs(v - 165.0) <= 0.2 * 165.0 for v in got.values())),
-                "paper": "the average is $165/MW profit after Feb. 2021 (within 20 % counts as reproduced)",
+                "holds": bool(nearest is not None and abs(after[nearest]["deviation_from_paper"]) <= MEAN_165_TOLERANCE),
+                "paper": (f"the average is $165/MW profit after Feb. 2021 (reproduced only if some reading of 'after "
+                          f"Feb 2021' is within {MEAN_165_TOLERANCE:.0%})"),
                 "mean_positive_usd_per_mw": got,
                 "mean_all_hours_usd_per_mw": {k: st[k]["mean_usd_per_mw"] for k in (keys[-1], without)},
-                "note": "sensitive to Winter Storm Uri (February 2021), which is in the 'from' period",
+                "definitions": table,
+                "nearest_after_split": nearest,
+                "note": ("sensitive to Winter Storm Uri (February 2021), which is in the 'from' period; no reading of "
+                         "'after Feb 2021' is within the tolerance" if nearest is None or abs(after[nearest]["deviation_from_paper"])
+                         > MEAN_165_TOLERANCE else "sensitive to Winter Storm Uri (February 2021)"),
             }
         if len(keys) == 2 and st[keys[0]]["hours"] and st[keys[1]]["hours"]:
             b, a = st[keys[0]], st[keys[1]]
