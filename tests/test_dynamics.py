@@ -40,7 +40,7 @@ def test_steady_state_without_agc_matches_textbook_formula():
         x.share * g.base_mva / (x.droop_pu * g.load_mw) for x in g.governors))
     expected = pu * g.frequency_hz
     assert expected == pytest.approx(steady_state_deviation_hz(g, dp), rel=1e-12)
-    assert expected == pytest.approx(-0.03365, abs=2e-5)  # 477.3 MW / 14,184 MW/Hz
+    assert expected == pytest.approx(-0.03407, abs=2e-5)  # 477.3 MW / 14,010 MW/Hz (tripped unit out)
     r = simulate_sfr(sc)
     assert r.frequency_hz[-1] - 60.0 == pytest.approx(expected, rel=2e-3)
     # governors carry the rest of the loss
@@ -63,7 +63,7 @@ def test_initial_rocof_is_loss_over_twice_kinetic_energy():
     g = sc.grid
     expected = -sc.event.loss_mw * 60.0 / (2.0 * g.inertia_h_s * g.base_mva)
     assert expected == pytest.approx(initial_rocof_hz_per_s(g, sc.event.loss_mw))
-    assert expected == pytest.approx(-0.03755, abs=1e-5)
+    assert expected == pytest.approx(-0.03772, abs=1e-5)  # H S without the tripped unit
     r = simulate_sfr(sc)
     short = metrics.rocof(r.t_s, r.frequency_hz, sc.event.time_s, window_s=0.02)
     assert short == pytest.approx(expected, rel=5e-3)

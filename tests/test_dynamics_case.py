@@ -45,13 +45,24 @@ def test_dyr_record_counts_match_provenance(case_files):
 
 
 def test_derived_parameters_and_defaults_agree(case_files):
-    p = sfr_parameters_from_case(*case_files)
-    assert p.inertia_h_s == pytest.approx(4.5107, abs=1e-4)  # ERCOT-scale H of 4-5 s
-    assert p.base_mva == pytest.approx(84540.8, abs=0.1)
-    assert p.n_machines == 334 and p.n_responsive == 112
-    assert p.governor_share == pytest.approx(0.41422, abs=1e-5)
-    assert p.droop_pu == pytest.approx(0.04467, abs=1e-5)
-    assert p.largest_unit == (7099, "1") and p.largest_unit_mw == pytest.approx(1350.519)
+    full = sfr_parameters_from_case(*case_files)
+    assert full.inertia_h_s == pytest.approx(4.5107, abs=1e-4)  # ERCOT-scale H of 4-5 s
+    assert full.base_mva == pytest.approx(84540.8, abs=0.1)
+    assert full.n_machines == 334 and full.n_responsive == 112
+    assert full.governor_share == pytest.approx(0.41422, abs=1e-5)
+    assert full.droop_pu == pytest.approx(0.04467, abs=1e-5)
+    assert full.largest_unit == (7099, "1") and full.largest_unit_mw == pytest.approx(1350.519)
+    # without the tripped unit (bus 6078: 676 MVA, IEEEG1 responsive): one machine, one
+    # governor and its H S fewer
+    p = sfr_parameters_from_case(*case_files, exclude=[(6078, "1")])
+    assert (p.n_machines, p.n_responsive) == (333, 111)
+    assert full.base_mva - p.base_mva == pytest.approx(676.0, abs=0.5)
+    hs_full, hs = full.inertia_h_s * full.base_mva, p.inertia_h_s * p.base_mva
+    assert 1.0 - hs / hs_full == pytest.approx(0.0045, abs=5e-4)
+    k_full, k = (GridConfig(**x.grid_fields()).governor_gain_mw_per_hz for x in (full, p))
+    assert k_full - k == pytest.approx(676.0 / (0.0646 * 60.0), rel=0.02)  # ~174 MW/Hz
+    with pytest.raises(ValueError, match=r"exclude: generator\(s\) \[\(1, '9'\)\]"):
+        sfr_parameters_from_case(*case_files, exclude=[(1, "9")])
     # the scenario defaults are these numbers (rounded)
     derived = GridConfig(**p.grid_fields())
     default = GridConfig()

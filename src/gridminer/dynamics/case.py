@@ -20,6 +20,7 @@ the parameters of the one-machine system frequency response model (:mod:`.sfr`):
   Tact, IEEEG1 T3, HYGOV Tg, TGOV1 T1), turbine ``Tt`` (GGOV1 Tb, IEEEG1 T4, HYGOV Tw/2,
   TGOV1 T3); ``reheat_share`` = share of responsive capacity with an IEEEG1 reheat stage
   (T5 > 0), its ``hp_fraction`` (K1 + K2) and ``reheat_time_s`` (T5) weighted over those units.
+* ``exclude``: generators (the tripped unit) left out of S, H and the governors.
 * ``load_damping_pu`` D is **not** in a RAW/DYR case (loads are constant power and the
   machines' D is 0 in ACTIVSg2000); it is the assumed value passed in and reported as such.
 """
@@ -174,7 +175,8 @@ def governed_units(case, records) -> pd.DataFrame:
 
 def sfr_parameters_from_case(raw_path: str | Path, dyr_path: str | Path, *,
                              load_damping_pu: float = 1.0,
-                             min_headroom_share: float = 0.01) -> CaseParameters:
+                             min_headroom_share: float = 0.01,
+                             exclude=()) -> CaseParameters:
     """Derive the aggregated SFR parameters of a RAW + DYR case.
 
     Parameters
@@ -185,6 +187,9 @@ def sfr_parameters_from_case(raw_path: str | Path, dyr_path: str | Path, *,
         Assumed load damping D [pu load / pu frequency] (not in the case), default 1.0.
     min_headroom_share : float
         A governed unit is responsive when ``Pmax - P >= min_headroom_share * MBASE``.
+    exclude : sequence of (bus, id), optional
+        Generators left out of the inertia, base and governors -- the tripped unit of a
+        generation-loss event, whose H and governor are gone after the trip.
 
     Returns
     -------
@@ -201,6 +206,13 @@ def sfr_parameters_from_case(raw_path: str | Path, dyr_path: str | Path, *,
     share_min = float(as_float_array("min_headroom_share", min_headroom_share, nonnegative=True, upper=1.0))
     case = read_raw(raw_path)
     units = governed_units(case, read_dyr(dyr_path))
+    drop = {(int(b), str(i).strip()) for b, i in exclude}
+    if drop:
+        keys = list(zip(units["bus"].astype(int), units["id"].astype(str).str.strip()))
+        missing = drop - set(keys)
+        if missing:
+            raise ValueError(f"exclude: generator(s) {sorted(missing)} are not in-service machines of {raw_path}")
+        units = units[[k not in drop for k in keys]].reset_index(drop=True)
     if units.empty:
         raise ValueError(f"{dyr_path}: no synchronous machine model for any in-service generator of {raw_path}")
     s = float(units["mbase_mva"].sum())

@@ -469,15 +469,18 @@ def simulate_network(scenario, *, controller=None, progress=None, tf_s: float | 
 def matching_sfr_scenario(scenario, case_params=None):
     """The SFR scenario with the network backend's simplifications, for comparison.
 
-    Same H and S (machines of the case), the scenario's D, the responsive
-    governors with their droop, lead/lag and valve (>= 0.05 s) but no turbine lag or reheat,
-    and the loss equal to the tripped generator's output.
+    Same H and S (machines of the case *without the tripped unit*: after the trip its inertia
+    and governor are gone), the scenario's D, the remaining responsive governors with their
+    droop, lead/lag and valve (>= 0.05 s) but no turbine lag or reheat, and the loss equal to
+    the tripped generator's output. ``case_params``, when given, must already exclude it.
     """
     from gridminer.data.grid import read_raw
     from gridminer.dynamics.case import sfr_parameters_from_case
 
     raw, dyr = _case_paths(scenario)
-    p = case_params or sfr_parameters_from_case(raw, dyr)
+    trip = scenario.event.generator
+    p = case_params or sfr_parameters_from_case(
+        raw, dyr, exclude=[(trip.bus, trip.id)] if trip is not None else ())
     data = scenario.model_dump()
     govs = []
     for g in p.governors:

@@ -8,10 +8,14 @@ three paper scenarios ship as package data in ``gridminer/dynamics/scenarios/*.t
 Defaults (ERCOT scale, from the ACTIVSg2000 synthetic Texas case)
 -----------------------------------------------------------------
 The grid defaults are what :func:`gridminer.dynamics.case.sfr_parameters_from_case` derives
-from ``ACTIVSg2000.RAW`` + ``ACTIVSg2000_dynamics.dyr`` (a test checks they agree):
-total load 67,109.2 MW, online generation 68,727.9 MW, synchronous base S = 84,540.8 MVA
-(334 in-service machines with GENROU/GENSAL), H = 4.51 s on S, and 112 governed units not
-at Pmax = 41.4 % of S on governors (GGOV1 30.2 %, IEEEG1 10.9 %, HYGOV 0.4 %), droop 4.2-5.5 %.
+from ``ACTIVSg2000.RAW`` + ``ACTIVSg2000_dynamics.dyr`` **without the unit tripped by the
+default event** (bus 6078, 676 MVA, IEEEG1: after the trip its inertia and governor are gone;
+a test checks they agree): total load 67,109.2 MW, online generation (before the trip)
+68,727.9 MW, synchronous base S = 83,864.8 MVA (333 in-service machines with GENROU/GENSAL),
+H = 4.53 s on S, and 111 governed units not at Pmax = 40.9 % of S on governors (GGOV1 30.4 %,
+IEEEG1 10.2 %, HYGOV 0.4 %), droop 4.2-5.4 %. A scenario with another loss size keeps these
+post-trip values (the sweep over loss sizes does), an approximation of a few tenths of a
+per cent of H S and governor gain.
 Two values are **not** in the case and are assumed:
 
 * load damping D = 1.0 % load per % frequency (a usual planning value);
@@ -80,14 +84,15 @@ class GovernorConfig(Config):
 
 
 def _activsg2000_governors() -> list[GovernorConfig]:
-    # sfr_parameters_from_case(ACTIVSg2000.RAW, ACTIVSg2000_dynamics.dyr).governors, rounded
+    # sfr_parameters_from_case(ACTIVSg2000.RAW, ACTIVSg2000_dynamics.dyr,
+    #                          exclude=[(6078, "1")]).governors, rounded (a test checks them)
     return [
-        GovernorConfig(name="GGOV1", share=0.30168, droop_pu=0.041842, headroom_mw=10096.0,
+        GovernorConfig(name="GGOV1", share=0.30412, droop_pu=0.041842, headroom_mw=10096.0,
                        lead_s=5.0, lag_s=12.0555, valve_s=0.5, turbine_s=0.5),
-        GovernorConfig(name="HYGOV", share=0.0038169, droop_pu=0.05, headroom_mw=675.5,
+        GovernorConfig(name="HYGOV", share=0.0038476, droop_pu=0.05, headroom_mw=675.5,
                        lead_s=2.682, lag_s=17.553, valve_s=0.33, turbine_s=0.2557),
-        GovernorConfig(name="IEEEG1", share=0.10871, droop_pu=0.054722, headroom_mw=2265.0,
-                       valve_s=0.15, turbine_s=0.3116, reheat_time_s=1.2812, hp_fraction=0.3319),
+        GovernorConfig(name="IEEEG1", share=0.10153, droop_pu=0.054064, headroom_mw=2178.9,
+                       valve_s=0.15, turbine_s=0.3116, reheat_time_s=1.6427, hp_fraction=0.3319),
     ]
 
 
@@ -97,8 +102,8 @@ class GridConfig(Config):
     frequency_hz: float = Field(default=60.0, gt=0.0)
     load_mw: float = Field(default=67109.2, gt=0.0, description="total load [MW]")
     online_generation_mw: float = Field(default=68727.9, gt=0.0, description="online generation [MW]")
-    base_mva: float = Field(default=84540.8, gt=0.0, description="synchronous base S [MVA]")
-    inertia_h_s: float = Field(default=4.5107, gt=0.0, description="H on S [s]")
+    base_mva: float = Field(default=83864.8, gt=0.0, description="synchronous base S [MVA]")
+    inertia_h_s: float = Field(default=4.52645, gt=0.0, description="H on S [s]")
     load_damping_pu: float = Field(default=1.0, ge=0.0, description="D [pu load / pu frequency], assumed")
     deadband_hz: float = Field(default=0.036, ge=0.0, description="governor deadband (no-step) [Hz]")
     governors: list[GovernorConfig] = Field(default_factory=_activsg2000_governors)
