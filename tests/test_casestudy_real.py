@@ -101,6 +101,23 @@ def test_mean_165_after_feb_2021_per_reading(real, dep):
     assert f["definitions"]["per_hour_whole_span"]["deviation_from_paper"] == pytest.approx(152.37 / 165 - 1, abs=1e-4)
 
 
+def test_six_million_per_year_for_10_mw_both_readings(real, dep):
+    """Paper: "for an average cleared Reg-Up capacity of 10 MW, a mining facility can net over
+    $6M/yr". Per 10 MW of facility capacity: $5.80M (does not hold); per 10 MW actually cleared
+    (about half the hours are 'neither'): $11.66M (holds). Review #4."""
+    from gridminer.casestudy.reproduce import ReproduceConfig, _findings
+
+    r = sweep(real, dep, [np.nan], [150.0], [50.0])
+    sw = {"historical_btc_avg_profit_usd_per_mw_h": float(r.avg_profit_usd_per_mw_h.ravel()[0]),
+          **{f"historical_btc_share_{k}": float(getattr(r, f"share_{k}").ravel()[0]) for k in ("regup", "regdn", "neither")}}
+    f = _findings({"sweeps": sw}, None, None, None, ReproduceConfig())["annual_profit_10mw_usd"]
+    assert round(f["value_facility_capacity_10mw"] / 1e4) == 580 and f["holds_facility_capacity_10mw"] is False
+    assert round(f["share_hours_cleared"], 4) == round(1 - 0.5024, 4)
+    assert round(f["value_cleared_capacity_10mw"] / 1e4) == 1166 and f["holds"] is True
+    assert round(f["value_cleared_regup_capacity_10mw"] / 1e4) == 1511
+    assert "in-sample" in f["scenario"] and "150 MWh/BTC" in f["scenario"]
+
+
 def test_more_neither_as_btc_rises(real, dep):
     grids = paper.choice_grids(real, dep, Economics(), [20000.0, 60000.0, 100000.0])
     neither = [float((grids[k].to_numpy() == 0).mean()) for k in ("$20k/BTC", "$60k/BTC", "$100k/BTC")]

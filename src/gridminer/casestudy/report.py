@@ -190,8 +190,12 @@ def render_report(results: dict, config: dict, note: str) -> str:
                          f"<th>Reg-Down</th><th>neither</th></tr>{cs_rows}</table>"))
     sw = r.get("sweeps") or {}
     hist = sw.get("historical_btc_avg_profit_usd_per_mw_h")
-    hist_txt = (f"<p>Here, historical BTC at the base case: ${hist:,.2f}/MW per hour = ${hist * 8760 * 10 / 1e6:,.2f}M/yr for 10 MW.</p>"
-                if hist is not None else "")
+    f10 = (r.get("findings") or {}).get("annual_profit_10mw_usd") or {}
+    pc = f10.get("value_cleared_capacity_10mw")
+    hist_txt = (f"<p>Here, historical BTC at the base case: ${hist:,.2f}/MW per hour = ${hist * 8760 * 10 / 1e6:,.2f}M/yr for a "
+                f"10 MW facility (averaged over all hours, {_fmt(f10.get('share_hours_cleared'), 0, True)} of them cleared)"
+                + (f"; ${pc / 1e6:,.2f}M/yr per 10 MW of average <em>cleared</em> capacity (the paper's wording)" if pc else "")
+                + f". {_e(f10.get('scenario', ''))}.</p>" if hist is not None else "")
     parts.append(_figure(r, "profit_per_BTC_and_energy", "Average profits under the proposed strategy for variable Bitcoin "
                          "prices and several energies per bitcoin.",
                          "<p>Paper: participation stays profitable on average even in extreme scenarios; over $6M/yr for an "

@@ -425,6 +425,8 @@ def run(cfg: ReproduceConfig, out: str | Path, *, console=None, progress: bool =
                     "share_neither_by_mwh_per_btc": {f"{e:g}": sw_e.share_neither[:, i, 0].tolist()
                                                      for i, e in enumerate(cfg.sweep_mwh_per_btc)},
                     "historical_btc_avg_profit_usd_per_mw_h": None if hist is None else float(hist.avg_profit_usd_per_mw_h.ravel()[0]),
+                    **({} if hist is None else {f"historical_btc_share_{k}": float(getattr(hist, f"share_{k}").ravel()[0])
+                                                for k in ("regup", "regdn", "neither")}),
                     "hours": sw_e.hours,
                 }
                 if hourly["difficulty"].notna().all():
@@ -653,7 +655,27 @@ def _findings(results: dict, pot, grids, sw_e, cfg: ReproduceConfig, hourly: pd.
                 entry["paper"] += " (holds: Reg-Up cells exist and >= 75 % of them fall in the top-quartile Reg-Up price months)"
             out["regup_at_highest_btc_only_under_stress"] = entry
     if results.get("sweeps") and results["sweeps"].get("historical_btc_avg_profit_usd_per_mw_h") is not None:
-        v = results["sweeps"]["historical_btc_avg_profit_usd_per_mw_h"]
-        out["annual_profit_10mw_usd"] = {"holds": bool(v * 8760 * 10 > 6e6), "value": v * 8760 * 10,
-                                         "paper": "over $6M/yr for an average cleared Reg-Up capacity of 10 MW"}
+        sw = results["sweeps"]
+        v = sw["historical_btc_avg_profit_usd_per_mw_h"]
+        # the paper's wording is "average cleared Reg-Up capacity of 10 MW": per MW actually cleared
+        # the rule clears nothing in "neither" hours, so that reading divides by the share cleared
+        cleared = 1.0 - sw.get("historical_btc_share_neither", np.nan)
+        regup = sw.get("historical_btc_share_regup", np.nan)
+        per_cleared = v * 8760 * 10 / cleared if cleared > 0 else None
+        per_regup = v * 8760 * 10 / regup if regup > 0 else None
+        out["annual_profit_10mw_usd"] = {
+            "holds": None if per_cleared is None else bool(per_cleared > 6e6),
+            "paper": "over $6M/yr for an average cleared Reg-Up capacity of 10 MW (holds: read per cleared MW)",
+            "value": v * 8760 * 10,
+            "value_facility_capacity_10mw": v * 8760 * 10,
+            "holds_facility_capacity_10mw": bool(v * 8760 * 10 > 6e6),
+            "value_cleared_capacity_10mw": per_cleared,
+            "value_cleared_regup_capacity_10mw": per_regup,
+            "share_hours_cleared": cleared,
+            "share_hours_regup": regup,
+            "scenario": (f"paper's month-hour rule (in-sample), historical BTC, {cfg.mwh_per_btc:g} MWh/BTC, flat electricity "
+                         f"${cfg.electricity_usd_per_mwh:g}/MWh, analysis span {cfg.start}..{cfg.end}; 'facility': 10 MW offered "
+                         "in every participating hour, averaged over all hours; 'cleared': 10 MW cleared on average over the "
+                         "hours with an offer (any product); 'cleared_regup': per MW of Reg-Up cleared"),
+        }
     return out
