@@ -134,11 +134,45 @@ def test_deployment_rates_hand():
     assert a["movement_mw"] == pytest.approx(20.0) and b["movement_mw"] == pytest.approx(5.0)
 
 
+def test_tracking_error_mwh_is_the_dispatch_shortfall_energy():
+    """Review D3: tracking_error_mwh is the energy by which the held dispatch misses the
+    integral-droop request (capped at capacity), not sum |Delta - sum(x)| * 4 s."""
+    # 10 MW Reg-Down, ramp 0.5 MW/s = 2 MW per step; Delta = +5 MW per step for 10 steps
+    fleet = Fleet(["a"], [10.0], [10.0], [0.5], [0.5])
+    f = np.full(10, 60.05)
+    r = simulate(f, fleet, "equitable", beta_mw_per_hz=100.0)
+    # request R = 5, 10, 10, ... (capped at 10 MW); held d = 2, 4, 6, 8, 10, 10, ...
+    np.testing.assert_allclose(r.shortfall_mw, [3, 6, 4, 2, 0, 0, 0, 0, 0, 0])
+    met = r.metrics()
+    assert met["tracking_error_mwh"] == pytest.approx(15 * 4 / 3600)  # 15 MW-steps
+    assert met["shortfall_max_mw"] == pytest.approx(6.0)
+    # the old definition gave sum |5 - x| = 5 steps * 3 MW + 5 steps * 5 MW = 40 MW-steps
+    assert r.tracking_error_mw.sum() == pytest.approx(40.0)
+    # capacity alone binding (fast ramp): no shortfall, although Delta is unmet every step
+    fast = Fleet(["a"], [10.0], [10.0], [100.0], [100.0])
+    r = simulate(f, fast, "equitable", beta_mw_per_hz=100.0)
+    assert r.metrics()["tracking_error_mwh"] == pytest.approx(0.0, abs=1e-12)
+    assert r.metrics()["share_saturated"] == pytest.approx(0.8)  # steps 3-10 at capacity
+
+
+def test_fairness_per_direction_is_not_diluted_by_unused_capacity():
+    """Review D3: equal Reg-Up deployment is fair even though Reg-Down stayed unused."""
+    # both facilities deliver Reg-Up equally (equitable, same headroom); "b" also has Reg-Down
+    fleet = Fleet(["a", "b"], [10.0, 10.0], [0.0, 30.0], [100.0, 100.0], [100.0, 100.0])
+    r = simulate(np.full(900, 59.95), fleet, "equitable", beta_mw_per_hz=1e4)
+    met = r.metrics()
+    assert met["fairness_jain_up"] == pytest.approx(1.0)
+    assert met["fairness_jain_dn"] is None  # nothing deployed down: undefined -> JSON null
+    # pooled index: a 10/10 = 1 per capacity-hour, b 10/40 = 0.25 -> 1.25^2 / (2 * 1.0625)
+    assert met["fairness_jain"] == pytest.approx(1.25 ** 2 / (2 * 1.0625))
+
+
 def test_jain_index():
     assert jain_index([1, 1, 1]) == pytest.approx(1.0)
     assert jain_index([1, 0]) == pytest.approx(0.5)
     assert jain_index([3, 1]) == pytest.approx(16 / 20)
-    assert jain_index([0, 0]) == 1.0
+    assert np.isnan(jain_index([0, 0]))  # nothing deployed: undefined, not "perfectly fair"
+    assert np.isnan(jain_index([]))
 
 
 def test_default_beta():
@@ -405,10 +439,24 @@ def test_accumulated_metrics_equal_recomputation_from_paths(rule):
     np.testing.assert_allclose(d, np.cumsum(x, axis=1), atol=1e-9)
     met = r.metrics()
     err = np.abs(r.delta_mw - x.sum(axis=2))
-    assert met["tracking_error_mwh"] == pytest.approx(err.sum() * dt_h, rel=1e-9, abs=1e-12)
+    assert met["tracking_error_mean_mw"] == pytest.approx(err.mean(), rel=1e-9, abs=1e-12)
+    # requested fleet dispatch: integrate Delta, capped at the fleet capacity, from 0 each hour
+    req = np.zeros_like(r.delta_mw)
+    for e in range(3):
+        acc = 0.0
+        for t in range(900):
+            acc = min(fleet.total_c_dn_mw, max(-fleet.total_c_up_mw, acc + r.delta_mw[e, t]))
+            req[e, t] = acc
+    np.testing.assert_allclose(r.shortfall_mw, req - d.sum(axis=2), atol=1e-9)
+    assert met["tracking_error_mwh"] == pytest.approx(np.abs(req - d.sum(axis=2)).sum() * dt_h, rel=1e-9, abs=1e-9)
+    jain = lambda y: y.sum() ** 2 / (y.size * (y * y).sum())
     y = (np.abs(r.energy_up_mwh.sum(0)) + r.energy_dn_mwh.sum(0)) / (fleet.c_up_mw + fleet.c_dn_mw)
     y = y[(fleet.c_up_mw + fleet.c_dn_mw) > 0]
-    assert met["fairness_jain"] == pytest.approx(y.sum() ** 2 / (y.size * (y * y).sum()))
+    assert met["fairness_jain"] == pytest.approx(jain(y))
+    up = np.abs(r.energy_up_mwh.sum(0))[fleet.c_up_mw > 0] / (fleet.c_up_mw[fleet.c_up_mw > 0] * 3.0)
+    dn = r.energy_dn_mwh.sum(0)[fleet.c_dn_mw > 0] / (fleet.c_dn_mw[fleet.c_dn_mw > 0] * 3.0)
+    assert met["fairness_jain_up"] == pytest.approx(jain(up))
+    assert met["fairness_jain_dn"] == pytest.approx(jain(dn))
     assert met["deployment_rate_dn"] == pytest.approx(r.energy_dn_mwh.sum() / (fleet.total_c_dn_mw * 3.0))
 
 

@@ -353,7 +353,7 @@ def _step_1d(method, delta, d, c_up, c_dn, r_lo, r_hi, x_lo, x_hi, x, perm, key,
 
 @njit(cache=True, nogil=True)
 def _run(method, delta, episode, d0, c_up_e, c_dn_e, r_lo, r_hi, keep, x_out, d_out,
-         sum_x, n_moved, e_up, e_dn, movement, moved_steps, cap_steps):  # pragma: no cover
+         sum_x, n_moved, e_up, e_dn, movement, moved_steps, cap_steps, shortfall):  # pragma: no cover
     """Advance a flat sequence of steps; the dispatch is reset to ``d0`` where ``episode``
     (non-decreasing ids, (N,)) changes and at the first step. Capacities ``c_up_e``,
     ``c_dn_e`` are (E, m) per episode, or (1, m) for all.
@@ -362,7 +362,10 @@ def _run(method, delta, episode, d0, c_up_e, c_dn_e, r_lo, r_hi, keep, x_out, d_
     ``min(d, 0)`` / ``max(d, 0)`` over the steps of each episode [MW-steps]; ``movement`` (m,)
     sum of ``|x|``; ``moved_steps`` (m,) steps with ``x != 0``; ``cap_steps`` (m,) steps
     ending at a capacity limit (all accumulated, so a run may be split into chunks at
-    episode boundaries). ``x_out``/``d_out`` (N, m) are filled only when ``keep``.
+    episode boundaries); ``shortfall`` (N,) the requested minus the actual fleet dispatch
+    after each step, ``R - sum(d)``, with ``R = sum(d0)`` at each episode start and
+    ``R <- clip(R + delta, -sum(c_up), sum(c_dn))`` [MW]. ``x_out``/``d_out`` (N, m) are
+    filled only when ``keep``.
     """
     n = delta.shape[0]
     m = d0.shape[0]
@@ -377,6 +380,9 @@ def _run(method, delta, episode, d0, c_up_e, c_dn_e, r_lo, r_hi, keep, x_out, d_
     c_up = c_up_e[0]
     c_dn = c_dn_e[0]
     per_episode = c_up_e.shape[0] > 1
+    req = 0.0
+    cu_tot = 0.0
+    cd_tot = 0.0
     for t in range(n):
         e = episode[t]
         if e != prev:
@@ -388,7 +394,12 @@ def _run(method, delta, episode, d0, c_up_e, c_dn_e, r_lo, r_hi, keep, x_out, d_
             if per_episode:
                 c_up = c_up_e[e]
                 c_dn = c_dn_e[e]
+            cu_tot = _sum(c_up)
+            cd_tot = _sum(c_dn)
+            req = _sum(d)
         _step_1d(method, delta[t], d, c_up, c_dn, r_lo, r_hi, x_lo, x_hi, x, perm, key, iwork)
+        req = min(cd_tot, max(-cu_tot, req + delta[t]))
+        shortfall[t] = req - _sum(d)
         k = 0
         for i in range(m):  # branch-free so that it vectorises
             xi = x[i]
@@ -841,14 +852,31 @@ def _check_d0(d0_mw, fleet: Fleet, check: bool = True) -> np.ndarray:
 
 
 def jain_index(values) -> float:
-    """Jain's fairness index ``(sum y)^2 / (n * sum y^2)`` in ``[1/n, 1]``; 1.0 if all zero."""
+    """Jain's fairness index ``(sum y)^2 / (n * sum y^2)`` in ``[1/n, 1]``.
+
+    NaN when it is undefined: no values, or all zero (nothing was deployed, so there is no
+    share to be fair or unfair about; in metrics.json this is ``null``).
+
+    Examples
+    --------
+    >>> jain_index([3.0, 1.0])
+    0.8
+    >>> jain_index([0.0, 0.0])
+    nan
+    """
     y = np.asarray(values, dtype=float).reshape(-1)
     if y.size == 0:
         return float("nan")
     s2 = float(np.sum(y * y))
     if s2 == 0.0:
-        return 1.0
+        return float("nan")
     return float(np.sum(y) ** 2 / (y.size * s2))
+
+
+def _json_float(v: float):
+    """A metric as a JSON-ready value: NaN (undefined) -> None."""
+    v = float(v)
+    return None if np.isnan(v) else v
 
 
 @dataclass
@@ -858,10 +886,18 @@ class DispatchResult:
     Arrays follow the frequency input: ``frequency_hz`` and ``delta_mw`` have its shape
     (``(T,)`` or ``(episodes, T)``); ``x_mw`` (change at each step) and ``d_mw`` (dispatch
     *after* each step) add a trailing facility axis, and are ``None`` when paths were not
-    kept. ``sum_x_mw`` and ``n_moved`` are always kept. ``energy_up_mwh`` (<= 0) and
-    ``energy_dn_mwh`` (>= 0) are per episode and facility, (episodes, m): the dispatch after
-    each step held for one step. ``episode_steps`` (episodes,) is the length of each episode;
-    ``index`` the time index of a Series input (else ``None``).
+    kept. ``sum_x_mw``, ``n_moved`` and ``shortfall_mw`` are always kept. ``energy_up_mwh``
+    (<= 0) and ``energy_dn_mwh`` (>= 0) are per episode and facility, (episodes, m): the
+    dispatch *after* each step held for one step, ``sum_{t=1..T} d[t] * step``; the reset
+    value ``d[0] = d0`` at the episode start is not counted (it is the dispatch before the
+    first step, carried over from outside the episode; with the default ``d0 = 0`` it adds
+    nothing anyway). ``shortfall_mw`` (shape of ``delta_mw``) is the requested minus the
+    actual fleet dispatch after each step [MW]: the request ``R`` integrates ``Delta`` like
+    the dispatch does, ``R[t+1] = clip(R[t] + Delta[t], -sum(c_up), sum(c_dn))`` from
+    ``R = sum(d0)`` at each episode start, so it is what the fleet would hold without ramp
+    limits; ``R - sum(d) > 0`` means too little Reg-Down (or too much Reg-Up) held.
+    ``episode_steps`` (episodes,) is the length of each episode; ``index`` the time index
+    of a Series input (else ``None``).
     """
 
     fleet: Fleet
@@ -887,6 +923,7 @@ class DispatchResult:
     c_up_episode_mw: np.ndarray | None = None
     c_dn_episode_mw: np.ndarray | None = None
     extra: dict = field(default_factory=dict)
+    shortfall_mw: np.ndarray | None = None
 
     def _capacities(self):
         """Capacities per episode (E, m) (broadcast) and episode lengths [h] (E, 1)."""
@@ -907,7 +944,8 @@ class DispatchResult:
 
     @property
     def tracking_error_mw(self) -> np.ndarray:
-        """``|Delta - sum(x)|`` per step [MW]."""
+        """``|Delta - sum(x)|`` per step [MW]: the part of the required *change* not made at
+        that step (a rate, MW per step; its accumulated effect is :attr:`shortfall_mw`)."""
         return np.abs(self.delta_mw - self.sum_x_mw)
 
     @property
@@ -928,16 +966,37 @@ class DispatchResult:
     def metrics(self) -> dict:
         """Run totals and a ``facilities`` map (JSON-ready floats).
 
-        Run: tracking error (mean / max MW, total MWh), time saturated [h] and share,
-        energy deployed up (<= 0) / down (>= 0) [MWh], fleet deployment rates, facilities moved
-        per step (mean, max), total absolute movement [MW], Jain's index of deployed energy
-        per MW of capacity. Per facility: energy up/down [MWh], ``deployment_rate_up`` (<= 0)
-        and ``deployment_rate_dn`` (>= 0), hours at a capacity limit, steps moved, movement.
+        Run totals:
+
+        * ``tracking_error_mean_mw``, ``tracking_error_max_mw``: ``|Delta - sum(x)|`` per step
+          [MW per step], the unmet part of each step's required change.
+        * ``tracking_error_mwh``: energy of the dispatch shortfall [MWh],
+          ``sum_t |R[t] - sum_i d_i[t]| * step`` with ``R`` the requested fleet dispatch (see
+          :class:`DispatchResult`, ``shortfall_mw``): the MWh by which the fleet's held
+          dispatch missed the integral-droop request capped at the fleet's capacity -- zero
+          when only capacity limits bind, positive when ramp limits (or a facility that
+          cannot move) hold it back. (Until review D3 this key was ``sum_t |Delta - sum(x)|
+          * step``, which mixes per-step changes with energy.) ``shortfall_mean_mw``,
+          ``shortfall_max_mw``: mean and max of ``|R - sum(d)|`` [MW].
+        * ``time_saturated_h``, ``share_saturated``: steps with ``|Delta - sum(x)| > 0``.
+        * ``energy_up_mwh`` (<= 0) / ``energy_dn_mwh`` (>= 0) [MWh]: dispatch after each step
+          held for one step (``d[1..T]``; the episode's starting ``d0`` is not counted), and
+          fleet ``deployment_rate_up`` / ``deployment_rate_dn`` = energy / (capacity x hours).
+        * ``facilities_moved_mean`` / ``_max``, ``movement_mw`` (sum of ``|x|``).
+        * ``fairness_jain_up`` / ``fairness_jain_dn``: Jain's index of each facility's
+          deployment rate in that direction, over the facilities with capacity in it (so
+          unused Reg-Down does not dilute Reg-Up fairness); ``fairness_jain``: the same of
+          (|energy up| + energy down) / (up + down capacity-hours), pooled. ``None`` when
+          undefined (nothing deployed in that direction, or no capacity in it).
+
+        Per facility: capacities, energy up/down [MWh], ``deployment_rate_up`` (<= 0) and
+        ``deployment_rate_dn`` (>= 0), hours at a capacity limit, steps moved, movement.
         """
         dt_h = self.step_s / 3600.0
         hours = self.hours
         err = self.tracking_error_mw
         sat = self.saturated
+        short = np.full(1, np.nan) if self.shortfall_mw is None else self.shortfall_mw
         f = self.fleet
         e_up = self.energy_up_mwh.sum(axis=0)
         e_dn = self.energy_dn_mwh.sum(axis=0)
@@ -977,7 +1036,9 @@ class DispatchResult:
             "n_facilities": len(f),
             "tracking_error_mean_mw": float(err.mean()),
             "tracking_error_max_mw": float(err.max()),
-            "tracking_error_mwh": float(err.sum() * dt_h),
+            "tracking_error_mwh": _json_float(np.abs(short).sum() * dt_h),
+            "shortfall_mean_mw": _json_float(np.abs(short).mean()),
+            "shortfall_max_mw": _json_float(np.abs(short).max()),
             "required_energy_abs_mwh": float(np.abs(self.delta_mw).sum() * dt_h),
             "time_saturated_h": float(sat.sum() * dt_h),
             "share_saturated": float(sat.mean()),
@@ -988,7 +1049,9 @@ class DispatchResult:
             "facilities_moved_mean": float(self.n_moved.mean()),
             "facilities_moved_max": int(self.n_moved.max()),
             "movement_mw": float(self.movement_mw.sum()),
-            "fairness_jain": jain_index(per_cap[cap > 0]),
+            "fairness_jain": _json_float(jain_index(per_cap[cap > 0])),
+            "fairness_jain_up": _json_float(jain_index(np.abs(rate_up)[cap_h_up > 0])),
+            "fairness_jain_dn": _json_float(jain_index(rate_dn[cap_h_dn > 0])),
             "facilities": facilities,
         }
 
@@ -1115,6 +1178,7 @@ def simulate(frequency_hz, fleet: Fleet, method: str = "equitable", beta_mw_per_
     movement = np.zeros(m)
     moved_steps = np.zeros(m, dtype=np.int64)
     cap_steps = np.zeros(m, dtype=np.int64)
+    shortfall = np.zeros(n)
     args = (c_up_e, c_dn_e, np.ascontiguousarray(r_lo), np.ascontiguousarray(r_hi))
     code = _METHOD_CODE[method]
     # chunk boundaries at episode starts
@@ -1131,7 +1195,7 @@ def simulate(frequency_hz, fleet: Fleet, method: str = "equitable", beta_mw_per_
         xs = x_out[a:b] if keep_paths else x_out
         ds = d_out[a:b] if keep_paths else d_out
         _run(code, delta[a:b], ep[a:b], d0, *args, bool(keep_paths), xs, ds,
-             sum_x[a:b], n_moved[a:b], e_up, e_dn, movement, moved_steps, cap_steps)
+             sum_x[a:b], n_moved[a:b], e_up, e_dn, movement, moved_steps, cap_steps, shortfall[a:b])
         if progress is not None:
             progress(b, n)
     dt_h = step / 3600.0
@@ -1148,7 +1212,7 @@ def simulate(frequency_hz, fleet: Fleet, method: str = "equitable", beta_mw_per_
         x_mw=shaped(x_out, (m,)) if keep_paths else None,
         d_mw=shaped(d_out, (m,)) if keep_paths else None,
         synthetic=synthetic, episode_steps=np.bincount(ep, minlength=n_ep), index=index,
-        c_up_episode_mw=c_up_e, c_dn_episode_mw=c_dn_e,
+        c_up_episode_mw=c_up_e, c_dn_episode_mw=c_dn_e, shortfall_mw=shaped(shortfall),
     )
 
 

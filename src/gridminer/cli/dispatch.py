@@ -193,8 +193,9 @@ def _figure(path: Path, trace, fleet, beta, f_lo, f_hi, plot_hours, synthetic, m
             ax.plot(t_h, r.d_mw[:, i], lw=0.8, label=str(fleet.name[i]))
         met = r.metrics()
         ax.set_ylabel("dispatch d [MW]\n(+ Reg-Down)")
-        ax.set_title(f"{name}: mean |Δ-Σx| {met['tracking_error_mean_mw']:.3g} MW, "
-                     f"{met['facilities_moved_mean']:.3g} facilities moved per step, Jain {met['fairness_jain']:.3f}",
+        ax.set_title(f"{name}: shortfall {_fmt(met['tracking_error_mwh'], '{:.3g}')} MWh, "
+                     f"{met['facilities_moved_mean']:.3g} facilities moved per step, "
+                     f"Jain up {_fmt(met['fairness_jain_up'], '{:.3f}')} / down {_fmt(met['fairness_jain_dn'], '{:.3f}')}",
                      fontsize=9)
         ax.axhline(0, color="0.5", lw=0.5)
     axes[1].legend(fontsize=7, ncol=4, loc="upper right",
@@ -208,6 +209,11 @@ def _figure(path: Path, trace, fleet, beta, f_lo, f_hi, plot_hours, synthetic, m
     return path
 
 
+def _fmt(value, fmt: str) -> str:
+    """Format a metric; ``None`` (undefined, e.g. Jain's index when nothing moved) as 'n/a'."""
+    return "n/a" if value is None else fmt.format(value)
+
+
 def _print_summary(metrics, results, source, files) -> None:
     from rich.table import Table
 
@@ -216,8 +222,8 @@ def _print_summary(metrics, results, source, files) -> None:
     for name in results:
         table.add_column(name, justify="right")
     rows = [
-        ("tracking error, mean [MW]", "tracking_error_mean_mw", "{:.4g}"),
-        ("tracking error [MWh]", "tracking_error_mwh", "{:.4g}"),
+        ("unmet change |Δ-Σx|, mean [MW/step]", "tracking_error_mean_mw", "{:.4g}"),
+        ("dispatch shortfall [MWh]", "tracking_error_mwh", "{:.4g}"),
         ("time saturated, hours", "time_saturated_h", "{:.4g}"),
         ("energy up [MWh]", "energy_up_mwh", "{:.4g}"),
         ("energy down [MWh]", "energy_dn_mwh", "{:.4g}"),
@@ -225,11 +231,13 @@ def _print_summary(metrics, results, source, files) -> None:
         ("deployment rate down", "deployment_rate_dn", "{:.4f}"),
         ("facilities moved / step", "facilities_moved_mean", "{:.3g}"),
         ("movement [MW]", "movement_mw", "{:.4g}"),
-        ("Jain fairness", "fairness_jain", "{:.4f}"),
+        ("Jain fairness, up", "fairness_jain_up", "{:.4f}"),
+        ("Jain fairness, down", "fairness_jain_dn", "{:.4f}"),
+        ("Jain fairness, pooled", "fairness_jain", "{:.4f}"),
     ]
     all_m = {k: (metrics if k == metrics["method"] else r.metrics()) for k, r in results.items()}
     for label, key, fmt in rows:
-        table.add_row(label, *(fmt.format(all_m[k][key]) for k in results))
+        table.add_row(label, *(_fmt(all_m[k][key], fmt) for k in results))
     console.print(table)
     for kind, p in files.items():
         console.print(f"{kind}: {p}")
