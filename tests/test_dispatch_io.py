@@ -210,3 +210,22 @@ def test_read_trace_jitter_holes_in_4s_data_are_counted_and_logged(tmp_path, cap
     # one missing 4-s sample (8 s) is a gap
     with pytest.raises(ValueError, match=r"line 4: gap of 8 s"):
         read_frequency_trace(_trace_csv(tmp_path, _iso([0, 4, 12, 16]), [60.0] * 4, name="g.csv"))
+
+
+def test_read_trace_csv_epoch_seconds(tmp_path):
+    # review D2: the docstring promised numbers = epoch seconds, but a CSV (read as text) failed
+    # with "not a time stamp: '1700000000'"
+    secs = np.arange(0, 16, 2.0)
+    f = 60 + 0.001 * secs
+    iso = read_frequency_trace(_trace_csv(tmp_path, _iso(secs, "2023-11-14T22:13:20Z"), f))
+    num = read_frequency_trace(_trace_csv(tmp_path, [f"{1_700_000_000 + s:.1f}" for s in secs], f, name="n.csv"))
+    pd.testing.assert_series_equal(iso, num, check_freq=False)
+    assert num.index[0] == pd.Timestamp("2023-11-14 22:13:20", tz="UTC")
+    # milliseconds are not silently read as the year 55,840
+    with pytest.raises(ValueError, match=r"ms.csv, line 2: field 'timestamp': '1700000000000' .*milliseconds"):
+        read_frequency_trace(_trace_csv(tmp_path, [str(1_700_000_000_000 + 2000 * k) for k in range(8)], f, name="ms.csv"))
+    # a mix of text and numbers names the first entry that is not ISO text
+    t = _iso(secs)
+    t[3] = "1700000000"
+    with pytest.raises(ValueError, match=r"mix.csv, line 5: field 'timestamp': not a time stamp: '1700000000'"):
+        read_frequency_trace(_trace_csv(tmp_path, t, f, name="mix.csv"))

@@ -65,10 +65,30 @@ def _read_table(path: Path, what: str, kinds: tuple[str, ...]):
     return df.reset_index(drop=df.index.name is None), (lambda i: f"row {int(i) + 1}")
 
 
+_EPOCH_RANGE_S = (0.0, 4102444800.0)  # 1970-01-01 .. 2100-01-01 UTC: catches epoch milliseconds
+
+
+def _epoch_seconds(name: str, seconds: np.ndarray, raw: pd.Series, where) -> pd.DatetimeIndex:
+    """Numbers = seconds since 1970-01-01 UTC, checked to be plausible (not milliseconds)."""
+    out = ~((seconds >= _EPOCH_RANGE_S[0]) & (seconds < _EPOCH_RANGE_S[1]))
+    if out.any():
+        i = int(np.flatnonzero(out)[0])
+        raise DataFormatError(name, f"field 'timestamp': {raw.iloc[i]!r} is not a time stamp in seconds since "
+                              "1970-01-01 UTC between 1970 and 2100 (milliseconds? divide by 1000)", row=where(i))
+    return pd.to_datetime(seconds, unit="s", utc=True)
+
+
 def _parse_timestamps(name: str, values: pd.Series, where, tz: str) -> pd.DatetimeIndex:
-    if values.dtype.kind in "iuf":
-        ts = pd.to_datetime(values.to_numpy(dtype=float), unit="s", utc=True)
-        bad = ts.isna()
+    numeric_text = None
+    if values.dtype.kind not in "iufM":  # CSV text: a column of plain numbers is epoch seconds
+        numeric_text = pd.to_numeric(values.astype(str).str.strip(), errors="coerce").to_numpy(dtype=float)
+        if not np.isfinite(numeric_text).all():
+            numeric_text = None
+    if values.dtype.kind in "iuf" or numeric_text is not None:
+        seconds = values.to_numpy(dtype=float) if numeric_text is None else numeric_text
+        bad = np.isnan(seconds)
+        if not bad.any():
+            ts = _epoch_seconds(name, seconds, values, where)
     elif values.dtype.kind == "M":
         ts = pd.DatetimeIndex(values)
         ts = ts.tz_localize(tz).tz_convert("UTC") if ts.tz is None else ts.tz_convert("UTC")
@@ -89,7 +109,8 @@ def _parse_timestamps(name: str, values: pd.Series, where, tz: str) -> pd.Dateti
         bad = ts.isna()
     if np.any(bad):
         i = int(np.flatnonzero(np.asarray(bad))[0])
-        raise DataFormatError(name, f"field 'timestamp': not a time stamp: {values.iloc[i]!r}", row=where(i))
+        raise DataFormatError(name, f"field 'timestamp': not a time stamp: {values.iloc[i]!r} (expected ISO 8601 "
+                              "text or numbers = seconds since 1970-01-01 UTC, one kind per file)", row=where(i))
     return pd.DatetimeIndex(ts).astype("datetime64[ns, UTC]")
 
 
@@ -102,7 +123,9 @@ def read_frequency_trace(path, *, step_s: float = 4.0, gaps: str = "error", tz: 
     path : str or Path
         ``.csv`` or ``.parquet`` with columns ``timestamp`` and ``frequency_hz`` (others are
         ignored). Time stamps: ISO 8601 (with offset, or naive = ``tz``), Parquet datetimes, or
-        numbers = seconds since 1970-01-01 UTC. Must be strictly increasing.
+        numbers = seconds since 1970-01-01 UTC (a Parquet numeric column, or a CSV column
+        whose every entry is a number; 1970-2100 accepted, so milliseconds are rejected).
+        Must be strictly increasing.
     step_s : float
         Dispatch step [s]; the sampling step of the file must be ``<= step_s``.
     gaps : {"error", "interpolate", "hold"}
