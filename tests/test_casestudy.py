@@ -361,8 +361,13 @@ def test_hour_vs_month_separation_hand_grid():
     grid = pd.DataFrame(0, index=months, columns=range(24))
     grid.loc[:, [2, 3, 4]] = 2  # Reg-Down at night every month
     grid.loc[:, [7, 8, 17]] = 1  # Reg-Up by day
-    s = paper.hour_vs_month_separation(grid)
+    s = paper.hour_vs_month_separation(grid, n_permutations=500, seed=1)
     assert s["purity_by_hour"] == 1.0 and s["purity_by_month"] == 0.5 and s["both_products"]
+    # 24 cells, half Reg-Up: shuffled, the 6 hours of 4 cells are far less pure; month purity 0.5 is the minimum
+    assert s["null_purity"]["hour"] < 0.8 and s["p_value"]["hour"] < 0.01 and s["p_value"]["month"] == 1.0
+    assert s["best_key"] == "hour"
+    again = paper.hour_vs_month_separation(grid, n_permutations=500, seed=1)
+    assert again["null_purity"] == s["null_purity"]  # seeded
     assert s["regdn_hours"] == [2, 3, 4] and s["regup_hours"] == [7, 8, 17]
     assert math.isclose(s["cells"], 24)
 

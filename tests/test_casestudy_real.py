@@ -131,8 +131,19 @@ def test_more_neither_as_btc_rises(real, dep):
 def test_regup_vs_regdn_separated_by_hour_of_day(real, dep):
     grid = choice_grid(expected_worth(real, Economics(), dep, "in_sample"))
     s = paper.hour_vs_month_separation(grid)
-    assert s["both_products"]
-    assert s["purity_by_hour"] > s["purity_by_month"]
+    assert s["both_products"] and s["cells"] == 575
+    # review #5: observed purity vs a seeded permutation null (2000 shuffles, seed 0)
+    assert [round(s[f"purity_by_{k}"], 3) for k in ("hour", "month", "year_month")] == [0.819, 0.783, 0.878]
+    assert round(s["null_purity"]["hour"], 3) == 0.771 and round(s["null_purity"]["month"], 3) == 0.770
+    assert s["p_value"]["hour"] < 0.01
+    # hour of day beats chance and month of year, but the year-month (BTC regime) separates more
+    assert s["excess_over_null"]["hour"] > s["excess_over_null"]["month"]
+    assert s["best_key"] == "year_month"
+    from gridminer.casestudy.reproduce import _findings
+
+    f = _findings({"choice_separation": {"Historical BTC": s}, "choice_shares": {}}, None, {"Historical BTC": grid}, None,
+                  None)["regup_vs_regdn_separated_by_hour"]
+    assert f["holds"] is False and f["holds_vs_month_of_year"] is True and "not the key factor" in f["verdict"]
 
 
 def test_choice_grid_equals_brute_force_over_cells(real, dep):

@@ -355,38 +355,85 @@ def choice_grids(hourly: pd.DataFrame, deployment: DeploymentRates, econ: Econom
     return out
 
 
-def hour_vs_month_separation(grid: pd.DataFrame) -> dict:
-    """How well hour of day vs month separates Reg-Up from Reg-Down among participating cells.
+def _purity(keys: np.ndarray, labels: np.ndarray) -> np.ndarray:
+    """Share of items whose label (0/1) is the majority of their key's group; rows of ``labels`` vectorised."""
+    _, g = np.unique(keys, return_inverse=True)
+    n_g = int(g.max()) + 1
+    lab = np.atleast_2d(labels)
+    off = (np.arange(lab.shape[0]) * n_g)[:, None] + g[None, :]
+    ones = np.bincount(off.ravel(), weights=lab.ravel().astype(float), minlength=lab.shape[0] * n_g).reshape(-1, n_g)
+    size = np.bincount(g, minlength=n_g)[None, :]
+    return np.maximum(ones, size - ones).sum(axis=1) / g.size
 
-    Purity by hour = share of participating cells whose choice is the majority choice of
-    their hour of day; purity by month likewise with the month. The paper's finding (b)
-    -- time of day is the key separating factor -- holds when ``purity_by_hour`` exceeds
-    ``purity_by_month`` and both products occur.
+
+def hour_vs_month_separation(grid: pd.DataFrame, *, n_permutations: int = 2000, seed: int = 0) -> dict:
+    """How well hour of day, month of year and year-month separate Reg-Up from Reg-Down.
+
+    Among participating cells (choice Reg-Up or Reg-Down), the *purity* by a key is the share
+    of cells whose choice is the majority choice of their key's group (hour of day 0..23,
+    month of year 1..12, or calendar year-month). Purity is at least max(share Reg-Up, share
+    Reg-Down) and grows with the number of groups even for random labels, so each is compared
+    with a seeded permutation null (choices shuffled among the same cells): the *excess* is
+    observed − mean null purity and ``p_value`` the share of permutations at least as pure
+    (with the +1 correction).
+
+    The paper's finding (b) -- "the key separating factor ... is time of day" -- holds here
+    when both products occur, hour of day separates beyond chance (p < 0.05) and its excess
+    over the null is at least that of month of year and of year-month.
+
+    Parameters
+    ----------
+    grid : DataFrame
+        Month × hour choice grid (:func:`~gridminer.casestudy.worth.choice_grid`).
+    n_permutations : int
+        Size of the permutation null.
+    seed : int
+        Seed of the permutations (reproducible).
+
+    Returns
+    -------
+    dict
+        ``cells``, ``both_products``, ``purity_by_hour``, ``purity_by_month``,
+        ``purity_by_year_month``, ``null_purity`` / ``excess_over_null`` / ``p_value``
+        (per key ``hour``, ``month``, ``year_month``), ``best_key`` (largest excess),
+        ``n_permutations``, ``seed``, ``regdn_hours``, ``regup_hours`` (majority per hour).
     """
     g = grid.stack()
     g = g[g.isin([1, 2])]
     if g.empty:
-        return {"cells": 0, "purity_by_hour": None, "purity_by_month": None, "both_products": False,
-                "regdn_hours": [], "regup_hours": []}
-    hours = g.index.get_level_values(1)
-    months = pd.Index([p.month for p in g.index.get_level_values(0)])
-
-    def purity(key):
-        df = pd.DataFrame({"k": np.asarray(key), "c": g.to_numpy()})
-        counts = df.groupby(["k", "c"]).size().unstack(fill_value=0)
-        return float(counts.max(axis=1).sum() / counts.to_numpy().sum()), counts
-
-    ph, ch = purity(hours)
-    pm, _ = purity(months)
-    maj = ch.idxmax(axis=1)
-    return {
+        return {"cells": 0, "purity_by_hour": None, "purity_by_month": None, "purity_by_year_month": None,
+                "both_products": False, "regdn_hours": [], "regup_hours": []}
+    periods = g.index.get_level_values(0)
+    keys = {"hour": np.asarray(g.index.get_level_values(1), np.int64),
+            "month": np.asarray([p.month for p in periods], np.int64),
+            "year_month": np.asarray([p.year * 100 + p.month for p in periods], np.int64)}
+    lab = (g.to_numpy() == 2).astype(np.int8)
+    rng = np.random.default_rng(seed)
+    perms = np.stack([rng.permutation(lab) for _ in range(int(n_permutations))]) if n_permutations else np.empty((0, lab.size))
+    obs, null, excess, pval = {}, {}, {}, {}
+    for k, key in keys.items():
+        obs[k] = float(_purity(key, lab)[0])
+        if n_permutations:
+            nul = _purity(key, perms)
+            null[k] = float(nul.mean())
+            excess[k] = obs[k] - null[k]
+            pval[k] = float((1 + (nul >= obs[k] - 1e-12).sum()) / (1 + nul.size))
+    counts = pd.DataFrame({"h": keys["hour"], "c": g.to_numpy()}).groupby(["h", "c"]).size().unstack(fill_value=0)
+    maj = counts.idxmax(axis=1)
+    out = {
         "cells": int(g.size),
-        "purity_by_hour": ph,
-        "purity_by_month": pm,
-        "both_products": bool((g == 1).any() and (g == 2).any()),
+        "purity_by_hour": obs["hour"],
+        "purity_by_month": obs["month"],
+        "purity_by_year_month": obs["year_month"],
+        "both_products": bool((lab == 1).any() and (lab == 0).any()),
         "regdn_hours": sorted(int(h) for h in maj.index[maj == 2]),
         "regup_hours": sorted(int(h) for h in maj.index[maj == 1]),
+        "n_permutations": int(n_permutations),
+        "seed": int(seed),
     }
+    if n_permutations:
+        out.update(null_purity=null, excess_over_null=excess, p_value=pval, best_key=max(excess, key=excess.get))
+    return out
 
 
 def capacity_by_hour(hourly: pd.DataFrame, deployment: DeploymentRates) -> tuple[pd.DataFrame, bool]:

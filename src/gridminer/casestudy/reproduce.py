@@ -625,10 +625,29 @@ def _findings(results: dict, pot, grids, sw_e, cfg: ReproduceConfig, hourly: pd.
                 sn = sw_e.share_neither[:, i150, 0]
                 out["more_neither_as_btc_rises"]["sweep_share_neither_nondecreasing"] = bool(np.all(np.diff(sn) >= -1e-12))
         sep = results.get("choice_separation", {}).get("Historical BTC")
-        if sep and sep["cells"]:
+        if sep and sep["cells"] and "excess_over_null" in sep:
+            ex, pv = sep["excess_over_null"], sep["p_value"]
+            beyond_chance = bool(sep["both_products"] and pv["hour"] < 0.05)
+            vs_month = beyond_chance and ex["hour"] >= ex["month"]
+            key = beyond_chance and vs_month and ex["hour"] >= ex["year_month"]
+            if key:
+                verdict = "hour of day separates Reg-Up from Reg-Down beyond chance and better than month or year-month"
+            elif vs_month:
+                verdict = (f"hour of day separates beyond chance (purity {sep['purity_by_hour']:.3f} vs null "
+                           f"{sep['null_purity']['hour']:.3f}, p = {pv['hour']:.2g}) and better than month of year "
+                           f"(excess {ex['hour']:+.3f} vs {ex['month']:+.3f}), but the calendar year-month (the BTC price "
+                           f"regime) separates more (excess {ex['year_month']:+.3f}): time of day is not the key factor")
+            elif beyond_chance:
+                verdict = "hour of day separates beyond chance but less than month of year"
+            else:
+                verdict = "hour of day does not separate Reg-Up from Reg-Down beyond a permutation null"
             out["regup_vs_regdn_separated_by_hour"] = {
-                "holds": bool(sep["both_products"] and sep["purity_by_hour"] > sep["purity_by_month"]),
-                "paper": "the key separating factor between Reg-Up and Reg-Down is time of day",
+                "holds": bool(key),
+                "holds_vs_month_of_year": bool(vs_month),
+                "paper": ("the key separating factor between Reg-Up and Reg-Down is time of day (holds: hour of day beats "
+                          "a seeded permutation null, p < 0.05, and its excess purity over the null is at least that of "
+                          "month of year and of year-month)"),
+                "verdict": verdict,
                 **sep,
             }
         top = fixed[-1] if fixed else None
