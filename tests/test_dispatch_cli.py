@@ -86,3 +86,22 @@ def test_cli_measured_trace_and_errors(tmp_path, fleet_csv):
                                    "--gaps", "interpolate", "--json", "--no-compare"])
     assert res.exit_code == 0, res.output
     assert "comparison" not in json.loads(res.stdout)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--beta", "-5"], "--beta: must be > 0"),
+    (["--beta", "nan"], "--beta: contains NaN"),
+    (["--deadband-hz", "70"], "--deadband-hz: the half-width"),
+    (["--deadband-hz", "-0.01"], "--deadband-hz: must be >= 0"),
+    (["--nominal-hz", "0"], "--nominal-hz: must be >= 45"),
+    (["--sigma-hz", "-1"], "--sigma-hz: must be >= 0"),
+    (["--tau-s", "0"], "--tau-s: must be > 0"),
+    (["--synthetic-hours", "-1"], "--synthetic-hours: must be > 0"),
+    (["--plot-hours", "0"], "--plot-hours: must be > 0"),
+    (["--seed", "-1"], "--seed: must be >= 0"),
+])
+def test_cli_errors_name_the_flag(fleet_csv, args, message):
+    # review D5: "--beta -5" used to say "beta_mw_per_hz: ...", "--deadband-hz 70" "f_lo_hz: ..."
+    res = CliRunner().invoke(app, ["dispatch", "--facilities", str(fleet_csv), "--synthetic-hours", "0.01", *args])
+    assert res.exit_code == 2
+    assert message in " ".join(res.output.split())

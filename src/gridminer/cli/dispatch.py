@@ -50,8 +50,8 @@ def dispatch(
     from gridminer.data.traces import read_facilities, read_frequency_trace
 
     with user_errors():
-        if deadband_hz < 0:
-            raise ValueError(f"--deadband-hz: must be >= 0, got {deadband_hz}")
+        _check_options(beta=beta, deadband_hz=deadband_hz, nominal_hz=nominal_hz, synthetic_hours=synthetic_hours,
+                       seed=seed, sigma_hz=sigma_hz, tau_s=tau_s, plot_hours=plot_hours)
         fleet = dsp.Fleet.from_frame(read_facilities(facilities), source=str(facilities))
         synthetic = frequency is None
         if synthetic:
@@ -112,6 +112,29 @@ def dispatch(
         print_json(metrics)
         return
     _print_summary(metrics, results, source, files)
+
+
+_MAX_DEADBAND_HZ = 1.0  # a wider window never dispatches on a real trace: most likely mHz typed as Hz
+
+
+def _check_options(*, beta, deadband_hz, nominal_hz, synthetic_hours, seed, sigma_hz, tau_s, plot_hours) -> None:
+    """Validate the numeric options up front so that errors name the flag the user typed
+    (the library would name its own argument, e.g. ``f_lo_hz`` for ``--deadband-hz 70``)."""
+    from gridminer._validation import as_float_array
+
+    if beta is not None:
+        as_float_array("--beta", beta, positive=True)
+    as_float_array("--nominal-hz", nominal_hz, lower=45.0, upper=75.0)
+    as_float_array("--deadband-hz", deadband_hz, nonnegative=True)
+    if deadband_hz >= _MAX_DEADBAND_HZ:
+        raise ValueError(f"--deadband-hz: the half-width of the window around --nominal-hz in Hz, expected "
+                         f"< {_MAX_DEADBAND_HZ:g} Hz (ERCOT style: 0.036), got {deadband_hz:g}; mHz given as Hz?")
+    as_float_array("--synthetic-hours", synthetic_hours, positive=True)
+    as_float_array("--sigma-hz", sigma_hz, nonnegative=True)
+    as_float_array("--tau-s", tau_s, positive=True)
+    as_float_array("--plot-hours", plot_hours, positive=True)
+    if seed < 0:
+        raise ValueError(f"--seed: must be >= 0, got {seed}")
 
 
 def _run_with_progress(dsp, trace, fleet, method, beta, f_lo, f_hi, synthetic, keep_paths):
