@@ -105,3 +105,31 @@ def test_cli_errors_name_the_flag(fleet_csv, args, message):
     res = CliRunner().invoke(app, ["dispatch", "--facilities", str(fleet_csv), "--synthetic-hours", "0.01", *args])
     assert res.exit_code == 2
     assert message in " ".join(res.output.split())
+
+
+def test_cli_outputs_are_atomic_and_strict_json(tmp_path, fleet_csv, monkeypatch):
+    # review D7: the command now writes through gridminer.data.outputs
+    out = tmp_path / "run"
+    up_only = tmp_path / "up.csv"
+    up_only.write_text("name,c_up_mw,c_dn_mw,ramp_up_mw_per_s,ramp_dn_mw_per_s\nA,10,0,0.5,0\nB,5,0,1,0\n")
+    args = ["dispatch", "--facilities", str(up_only), "--synthetic-hours", "0.05", "--out", str(out)]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    text = (out / "metrics.json").read_text()
+    met = json.loads(text, parse_constant=lambda c: pytest.fail(f"non-strict JSON constant {c}"))
+    assert met["fairness_jain_dn"] is None  # no Reg-Down capacity: undefined, written as null
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert set(before) == {"dispatch.parquet", "metrics.json", "dispatch_comparison.png", "dispatch_config.toml"}
+
+    import pyarrow.parquet as pq_mod
+
+    def half_write(table, where, *a, **k):  # a crash in the middle of writing the Parquet file
+        with open(where, "wb") as fh:
+            fh.write(b"PAR1 half")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(pq_mod, "write_table", half_write)
+    res = CliRunner().invoke(app, args + ["--seed", "7"])
+    assert res.exit_code != 0 and isinstance(res.exception, OSError)
+    after = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert after == before  # old outputs intact, no half-written or temporary file left

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from gridminer.cli._common import console, print_json, user_errors
+from gridminer.cli._common import _clean, _default, console, print_json, user_errors
 
 _MAX_PARQUET_ROWS = 50_000_000  # long-form rows (steps x facilities) written to dispatch.parquet
 _PLOT_FACILITIES = 12
@@ -117,6 +117,13 @@ def dispatch(
 _MAX_DEADBAND_HZ = 1.0  # a wider window never dispatches on a real trace: most likely mHz typed as Hz
 
 
+def json_ready(obj):
+    """``obj`` as plain JSON types, NaN/inf -> None (the same cleaning as :func:`print_json`)."""
+    import json
+
+    return _clean(json.loads(json.dumps(obj, default=_default, allow_nan=True)))
+
+
 def _check_options(*, beta, deadband_hz, nominal_hz, synthetic_hours, seed, sigma_hz, tau_s, plot_hours) -> None:
     """Validate the numeric options up front so that errors name the flag the user typed
     (the library would name its own argument, e.g. ``f_lo_hz`` for ``--deadband-hz 70``)."""
@@ -171,23 +178,19 @@ def _write_parquet(path: Path, trace, result, source: str, synthetic: bool) -> P
     meta = dict(table.schema.metadata or {})
     meta.update({b"gridminer.frequency_source": source.encode(), b"gridminer.method": result.method.encode(),
                  b"gridminer.beta_mw_per_hz": repr(result.beta_mw_per_hz).encode()})
-    tmp = path.with_suffix(".parquet.tmp")
-    pq.write_table(table.replace_schema_metadata(meta), tmp)
-    tmp.replace(path)  # never leave a half-written file under the final name
+    from gridminer.data.outputs import atomic_path
+
+    # the shared atomic writer: the file appears whole under its name or not at all
+    with atomic_path(path) as tmp:
+        pq.write_table(table.replace_schema_metadata(meta), tmp)
     return path
 
 
 def _write_json(path: Path, obj) -> Path:
-    import io
-    from contextlib import redirect_stdout
+    """Strict JSON (NaN -> null, as on stdout), written atomically."""
+    from gridminer.data.outputs import write_json
 
-    buf = io.StringIO()
-    with redirect_stdout(buf):
-        print_json(obj)
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(buf.getvalue(), encoding="utf-8")
-    tmp.replace(path)
-    return path
+    return write_json(path, json_ready(obj), allow_nan=False)
 
 
 def _figure(path: Path, trace, fleet, beta, f_lo, f_hi, plot_hours, synthetic, methods, dsp) -> Path:
@@ -225,10 +228,12 @@ def _figure(path: Path, trace, fleet, beta, f_lo, f_hi, plot_hours, synthetic, m
                    title=None if len(fleet) <= _PLOT_FACILITIES else f"largest {_PLOT_FACILITIES} of {len(fleet)}")
     axes[-1].set_xlabel("hours from start")
     fig.tight_layout()
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    tmp.replace(path)
+    from gridminer.data.outputs import save_figure
+
+    try:
+        save_figure(fig, path, dpi=120)
+    finally:
+        plt.close(fig)
     return path
 
 
