@@ -63,18 +63,42 @@ def test_unknown_bus_is_rejected_before_loading(scenario):
         prepare_network(sc)
 
 
-def test_agc_hook_does_not_perturb_an_undisturbed_run(scenario):
+def _coi_hz_of_plain_run(sc, tf_s):
+    """Uninterrupted ANDES run (``TDS.run()``, no ``callpert`` hook): (t, COI frequency)."""
+    from gridminer.dynamics.network import prepare_network
+
+    ss, info = prepare_network(sc)
+    assert not info["init_failures"] and ss.TDS.initialized
+    assert ss.TDS.callpert is None
+    ss.TDS.config.tf = tf_s
+    ss.TDS.run()
+    assert not ss.TDS.busted
+    ss.dae.ts.unpack()
+    t = np.asarray(ss.dae.ts.t, dtype=float)
+    w = np.asarray(ss.dae.ts.x)[:, np.asarray(ss.GENROU.omega.a, dtype=int)]
+    hs = np.asarray(ss.GENROU.M.v) / 2.0 * np.asarray(ss.GENROU.Sn.v)
+    u_end = np.asarray(ss.GENROU.u.v, dtype=float)  # the tripped machine is out after t_event
+    u_start = u_end.copy()
+    u_start[list(ss.GENROU.idx.v).index(info["trip"]["genrou"])] = 1.0
+    u = np.where((t < sc.event.time_s)[:, None], u_start, u_end)
+    return t, sc.grid.frequency_hz * (w * hs * u).sum(axis=1) / (hs * u).sum(axis=1)
+
+
+def test_run_split_by_the_agc_hook_equals_the_uninterrupted_run(scenario):
+    # Generator trip at 5 s with the AGC off: simulate_network stops at every step in its
+    # callpert hook (writes the resources' PQ powers, samples the COI frequency); the plain
+    # TDS.run() of the same prepared case has no hook. Their f(t) must be the same.
     from gridminer.dynamics.network import simulate_network
 
-    # before the event the AGC sees 60 Hz: the hooked run equals the run without AGC
-    a = scenario("existing")
-    a.agc.enabled = False
-    b = scenario("existing")
-    ra = simulate_network(a, tf_s=4.0)
-    rb = simulate_network(b, tf_s=4.0)
-    assert np.allclose(ra.t_s, rb.t_s)
-    assert np.max(np.abs(ra.frequency_hz - rb.frequency_hz)) < 1e-9
-    assert np.max(np.abs(ra.frequency_hz - 60.0)) < 1e-5
+    sc = scenario("miners")  # load resources: the hook rewrites the carved-out mining loads
+    sc.agc.enabled = False
+    hooked = simulate_network(sc, tf_s=20.0)
+    t, f = _coi_hz_of_plain_run(sc, 20.0)
+    sel = (np.abs(hooked.t_s - sc.event.time_s) > 0.15) & (hooked.t_s <= t[-1])
+    plain = np.interp(hooked.t_s[sel], t, f)
+    assert hooked.metrics["nadir_hz"] < 59.95  # a real disturbance, not a flat run
+    assert f.min() == pytest.approx(hooked.metrics["nadir_hz"], abs=2e-5)
+    assert np.max(np.abs(hooked.frequency_hz[sel] - plain)) < 1e-6
 
 
 def test_generation_trip_nadir_matches_sfr_from_same_case(scenario):

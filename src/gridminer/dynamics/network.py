@@ -4,9 +4,11 @@ Status
 ------
 Works for the frequency study: loading, the record filter, the power flow (with the case's
 solved voltages as set points, see below), TDS initialisation, the trip, the mining loads and
-the 4-s AGC hook; a 120-s closed-loop run takes 21-25 s here (0.18-0.21 s per simulated
-second), its nadir agrees with :func:`matching_sfr_scenario` to under 1 mHz and its recovery
-times to about half a second (docs/performance.md, "Frequency dynamics"). Not represented: excitation
+the 4-s AGC hook; a 120-s closed-loop run takes 21-27 s here (0.18-0.22 s per simulated
+second), its nadir agrees with :func:`matching_sfr_scenario` to under 1 mHz, its RoCoF to
+0.2 %, its f(t) to 7 mHz and its +/-0.036 Hz recovery to 1 s; the +/-0.01 Hz recovery is
+ill-conditioned when the AGC's overshoot peaks near 0.01 Hz ("fast_10x": 77 s network, 65 s
+SFR) (docs/performance.md, "Frequency dynamics"). Not represented: excitation
 systems and stabilizers. Keeping the loadable exciters and stabilizers
 (:data:`EXCITERS_TRIED`, minus the records that fail initialisation, removed by a second
 pass) makes machines slip poles within 2 s of an *undisturbed* run (GENROU_16), so the
@@ -439,7 +441,10 @@ def simulate_network(scenario, *, controller=None, progress=None, tf_s: float | 
             state["next_pr"] += 1.0
 
     hook(0.0, ss)  # initial sample (and the AGC step at t = 0)
-    ss.TDS.callpert = hook
+    # ANDES calls callpert(t, system) with dae.t already advanced to the end of the step it is
+    # about to integrate: the state is still at t - h. Label the samples (and step the AGC) at
+    # the state's own time, else f(t) is shifted by one step (found by the split-run test).
+    ss.TDS.callpert = lambda t, system: hook(float(np.asarray(t)) - float(system.TDS.h), system)
     try:
         # ANDES prints event messages on stdout; keep stdout clean for --json
         with contextlib.redirect_stdout(sys.stderr):
