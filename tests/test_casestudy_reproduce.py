@@ -191,6 +191,30 @@ def test_config_overrides_reach_the_results(tmp_path):
     assert saved.capacity_mw == 2.5 and saved.start == "2020-07-01" and saved.demo is True
 
 
+def test_sweeps_follow_dam_electricity_and_carry_their_own_note(tmp_path):
+    """Review #6: with electricity_source = "dam" the base-case sweeps use the hourly DAM price
+    (the electricity sweep stays flat by construction), and sweep figures do not carry the
+    base case's footer."""
+    runs = {}
+    for src in ("flat", "dam"):
+        cfg = tmp_path / f"{src}.toml"
+        cfg.write_text(f'demo = true\nstart = "2021-01-01"\nend = "2021-05-01"\nelectricity_source = "{src}"\n')
+        out = tmp_path / src
+        res = CliRunner().invoke(app, ["reproduce", "--config", str(cfg), "--out", str(out), "--quiet"])
+        assert res.exit_code == 0, res.output
+        runs[src] = (json.loads((out / "results.json").read_text()), out)
+    (flat, _), (dam, out) = runs["flat"], runs["dam"]
+    assert dam["sweeps"]["electricity_base"] == "hourly DAM price at HB_HUBAVG"
+    assert flat["sweeps"]["electricity_base"] == "flat electricity $50/MWh"
+    assert dam["sweeps"]["avg_profit_usd_per_mw_h_by_mwh_per_btc"] != flat["sweeps"]["avg_profit_usd_per_mw_h_by_mwh_per_btc"]
+    assert dam["sweeps"]["avg_profit_usd_per_mw_h_by_electricity_usd_per_mwh"] == \
+        flat["sweeps"]["avg_profit_usd_per_mw_h_by_electricity_usd_per_mwh"]
+    svg = (out / "figures" / "profit_per_BTC_and_energy.svg").read_text()
+    assert "BTC price swept" in svg and "hourly DAM price" in svg and "historical daily BTC close" not in svg
+    svg = (out / "figures" / "profit_per_BTC_and_electricity_price.svg").read_text()
+    assert "flat by construction" in svg and "historical daily BTC close" not in svg
+
+
 @pytest.mark.browser
 def test_report_renders_in_headless_chromium(demo_out, tmp_path):
     exe = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")

@@ -411,11 +411,14 @@ def run(cfg: ReproduceConfig, out: str | Path, *, console=None, progress: bool =
             sw_e = sw_l = None
             if len(hourly):
                 b = np.asarray(cfg.sweep_btc_usd, float)
-                sw_e = sweep(hourly, dep, b, cfg.sweep_mwh_per_btc, [cfg.electricity_usd_per_mwh])
+                # the base electricity price follows electricity_source (NaN = hourly DAM price in sweep);
+                # the electricity sweep itself is over flat prices by construction
+                lam0 = np.nan if cfg.electricity_source == "dam" else cfg.electricity_usd_per_mwh
+                sw_e = sweep(hourly, dep, b, cfg.sweep_mwh_per_btc, [lam0])
                 sw_l = sweep(hourly, dep, b, [cfg.mwh_per_btc], cfg.sweep_electricity_usd_per_mwh)
                 hist = None
                 if "btc_price" not in missing:
-                    hist = sweep(hourly, dep, [np.nan], [cfg.mwh_per_btc], [cfg.electricity_usd_per_mwh])
+                    hist = sweep(hourly, dep, [np.nan], [cfg.mwh_per_btc], [lam0])
                 results["sweeps"] = {
                     "btc_usd": b.tolist(),
                     "avg_profit_usd_per_mw_h_by_mwh_per_btc": {f"{e:g}": sw_e.avg_profit_usd_per_mw_h[:, i, 0].tolist()
@@ -428,9 +431,12 @@ def run(cfg: ReproduceConfig, out: str | Path, *, console=None, progress: bool =
                     **({} if hist is None else {f"historical_btc_share_{k}": float(getattr(hist, f"share_{k}").ravel()[0])
                                                 for k in ("regup", "regdn", "neither")}),
                     "hours": sw_e.hours,
+                    "electricity_base": _lam_text(cfg),
+                    "notes": {"profit_per_BTC_and_energy": _sweep_note(cfg, dep, span_text, synthetic, "energy"),
+                              "profit_per_BTC_and_electricity_price": _sweep_note(cfg, dep, span_text, synthetic, "electricity")},
                 }
                 if hourly["difficulty"].notna().all():
-                    sw_m = sweep(hourly, dep, b, list(cfg.machines.values()), [cfg.electricity_usd_per_mwh],
+                    sw_m = sweep(hourly, dep, b, list(cfg.machines.values()), [lam0],
                                  energy_axis="efficiency_j_per_th")
                     results["sweeps"]["avg_profit_usd_per_mw_h_by_machine_historical_difficulty"] = {
                         m: sw_m.avg_profit_usd_per_mw_h[:, i, 0].tolist() for i, m in enumerate(cfg.machines)}
@@ -496,13 +502,13 @@ def run(cfg: ReproduceConfig, out: str | Path, *, console=None, progress: bool =
             if sw_e is not None:
                 put("profit_per_BTC_and_energy", lambda: F.profit_per_btc(
                     sw_e.btc_usd, {f"{e:g} MWh/BTC": sw_e.avg_profit_usd_per_mw_h[:, i, 0] for i, e in enumerate(sw_e.mwh_per_btc)},
-                    title=f"Average profit vs BTC price, by energy per BTC (electricity ${cfg.electricity_usd_per_mwh:g}/MWh)",
-                    note=note, synthetic=synthetic))
+                    title=f"Average profit vs BTC price, by energy per BTC ({_lam_text(cfg)})",
+                    note=_sweep_note(cfg, dep, span_text, synthetic, "energy"), synthetic=synthetic))
                 put("profit_per_BTC_and_electricity_price", lambda: F.profit_per_btc(
                     sw_l.btc_usd, {f"${v:g}/MWh ({v / 10:g} ¢/kWh)": sw_l.avg_profit_usd_per_mw_h[:, 0, i]
                                    for i, v in enumerate(sw_l.electricity_usd_per_mwh)},
                     title=f"Average profit vs BTC price, by electricity price ({cfg.mwh_per_btc:g} MWh/BTC)",
-                    note=note, synthetic=synthetic))
+                    note=_sweep_note(cfg, dep, span_text, synthetic, "electricity"), synthetic=synthetic))
             else:
                 put("profit_per_BTC_and_energy", None, "sweeps")
                 put("profit_per_BTC_and_electricity_price", None, "sweeps")
@@ -560,6 +566,27 @@ def _write_tables(tdir: Path, hourly, econ, dep, grids, bt, sw_e, sw_l, cfg: Rep
         put("sweep_by_electricity", pd.DataFrame(sw_l.avg_profit_usd_per_mw_h[:, 0, :], index=pd.Index(sw_l.btc_usd, name="btc_usd"),
                                                  columns=[f"{v:g}_usd_per_mwh" for v in sw_l.electricity_usd_per_mwh]))
     return out
+
+
+def _lam_text(cfg: ReproduceConfig) -> str:
+    """The base-case electricity price in words."""
+    if cfg.electricity_source == "dam":
+        return f"hourly DAM price at {cfg.settlement_point}"
+    return f"flat electricity ${cfg.electricity_usd_per_mwh:g}/MWh"
+
+
+def _sweep_note(cfg: ReproduceConfig, dep, span_text: str, synthetic: bool, axis: str) -> str:
+    """Footer of a sweep figure: what is swept and what is held (not the base case's BTC/energy)."""
+    btc = f"BTC price swept ${min(cfg.sweep_btc_usd) / 1e3:,.0f}k–${max(cfg.sweep_btc_usd) / 1e3:,.0f}k (x axis)"
+    if axis == "energy":
+        held = (f"energy per BTC swept {', '.join(f'{e:g}' for e in cfg.sweep_mwh_per_btc)} MWh/BTC (lines); "
+                f"{_lam_text(cfg)}")
+    else:
+        held = (f"{cfg.mwh_per_btc:g} MWh/BTC; flat electricity price swept "
+                f"{', '.join(f'${v:g}' for v in cfg.sweep_electricity_usd_per_mwh)}/MWh (lines; flat by construction, "
+                f"whatever electricity_source is)")
+    return (f"{'SYNTHETIC DATA. ' if synthetic else ''}{btc}; {held}; paper's month-hour rule, in-sample, average over "
+            f"all hours. {dep.description} {span_text}.")
 
 
 #: Paper, Section "Viability Analysis": "the average is $165/MW profit after Feb. 2021".
@@ -692,8 +719,8 @@ def _findings(results: dict, pot, grids, sw_e, cfg: ReproduceConfig, hourly: pd.
             "value_cleared_regup_capacity_10mw": per_regup,
             "share_hours_cleared": cleared,
             "share_hours_regup": regup,
-            "scenario": (f"paper's month-hour rule (in-sample), historical BTC, {cfg.mwh_per_btc:g} MWh/BTC, flat electricity "
-                         f"${cfg.electricity_usd_per_mwh:g}/MWh, analysis span {cfg.start}..{cfg.end}; 'facility': 10 MW offered "
+            "scenario": (f"paper's month-hour rule (in-sample), historical BTC, {cfg.mwh_per_btc:g} MWh/BTC, "
+                         f"{_lam_text(cfg)}, analysis span {cfg.start}..{cfg.end}; 'facility': 10 MW offered "
                          "in every participating hour, averaged over all hours; 'cleared': 10 MW cleared on average over the "
                          "hours with an offer (any product); 'cleared_regup': per MW of Reg-Up cleared"),
         }
