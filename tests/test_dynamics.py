@@ -280,3 +280,20 @@ def test_cli_scenario_file_and_sweep(tmp_path):
     assert [(r["beta_mw_per_hz"], r["ranking_001"]) for r in rows] == [(250.0, False), (2000.0, True)]
     res = CliRunner().invoke(app, ["simulate", "sweep", "--beta", "abc"])
     assert res.exit_code == 2 and "--beta: expected comma-separated numbers" in " ".join(res.output.split())
+
+
+def test_cli_duplicate_scenario_names_are_rejected(tmp_path):
+    # two sources with the same `name` would silently drop one result (review Y4)
+    from typer.testing import CliRunner
+
+    from gridminer.cli import app
+
+    sc = load_scenario("fast_10x")
+    sc.event.loss_mw = 300.0  # a different scenario under the packaged name
+    p = save_toml(sc, tmp_path / "other.toml")
+    res = CliRunner().invoke(app, ["simulate", "frequency", "--json", "--scenario", "fast_10x",
+                                   "--scenario", str(p)])
+    assert res.exit_code == 2
+    text = " ".join(res.output.split())
+    assert "both define the scenario name 'fast_10x'" in text and "other.toml" in text
+    assert "'fast_10x'" in text

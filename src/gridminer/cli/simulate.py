@@ -19,10 +19,14 @@ def _load(scenario: list[str] | None):
 
     if not scenario:
         return default_scenarios()
-    out = {}
+    out, source = {}, {}
     for s in scenario:
         sc = load_scenario(s)
+        if sc.name in out:  # a dict keyed by name would silently keep only the last one
+            raise ValueError(f"--scenario: {s!r} and {source[sc.name]!r} both define the scenario "
+                             f"name {sc.name!r}; give each scenario a distinct `name`")
         out[sc.name] = sc
+        source[sc.name] = s
     return out
 
 
