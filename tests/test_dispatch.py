@@ -222,6 +222,25 @@ def test_controller_is_the_batch_path(rule):
             assert np.array_equal(c.d_mw, r.d_mw[e, t])
 
 
+def test_required_change_one_formula_for_batch_and_controller():
+    """Review D4: one implementation of Eq. dispatch; the batch Delta, the controller's Delta and
+    the formula written out in numpy agree bit for bit, inside and outside the deadband."""
+    f = synthetic_frequency(3000, seed=5, sigma_hz=0.05)
+    f[:3] = [60.0, 60.036, 59.964]  # on the window edges
+    fleet = Fleet(["a"], [10.0], [10.0], [1.0], [1.0])
+    for lo, hi in [(60.0, 60.0), (59.964, 60.036)]:
+        ref = 250.0 * (np.maximum(0.0, f - hi) + np.minimum(0.0, f - lo))
+        batch = required_change_mw(f, 250.0, lo, hi)
+        assert np.array_equal(batch, ref) and np.array_equal(simulate(f, fleet, beta_mw_per_hz=250.0, f_lo_hz=lo,
+                                                                      f_hi_hz=hi).delta_mw, ref)
+        c = DispatchController(fleet, beta_mw_per_hz=250.0, f_lo_hz=lo, f_hi_hz=hi)
+        for t in range(0, 3000, 7):
+            c.step(f[t])
+            assert c.delta_mw == ref[t]
+    assert required_change_mw(f.reshape(30, 100), 250.0).shape == (30, 100)
+    assert required_change_mw(60.05, 100.0) == pytest.approx(5.0)
+
+
 # ----------------------------------------------------------------------------- bad input
 
 

@@ -120,6 +120,20 @@ def _sum(a):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
+def _delta(f, beta, f_lo, f_hi):  # pragma: no cover - compiled
+    """Eq. dispatch for one sample: the one implementation of the required change, used by
+    :func:`required_change_mw` (hence :func:`simulate`) and :meth:`DispatchController.step`."""
+    return beta * (max(0.0, f - f_hi) + min(0.0, f - f_lo))
+
+
+@njit(cache=True, nogil=True)
+def _delta_rows(f, beta, f_lo, f_hi, out):  # pragma: no cover - compiled
+    """:func:`_delta` over a flat array."""
+    for i in range(f.shape[0]):
+        out[i] = _delta(f[i], beta, f_lo, f_hi)
+
+
+@njit(cache=True, nogil=True)
 def _bounds_1d(d, c_up, c_dn, r_lo, r_hi, x_lo, x_hi):  # pragma: no cover - compiled
     """Eq. x_bounds for one step, clipped so that ``x_lo <= 0 <= x_hi`` (rounding only)."""
     for i in range(d.shape[0]):
@@ -454,7 +468,10 @@ def required_change_mw(frequency_hz, beta_mw_per_hz, f_lo_hz=60.0, f_hi_hz=60.0)
     f = as_float_array("frequency_hz", frequency_hz, positive=True)
     beta = float(as_float_array("beta_mw_per_hz", beta_mw_per_hz, positive=True))
     f_lo, f_hi = _window(f_lo_hz, f_hi_hz)
-    return beta * (np.maximum(0.0, f - f_hi) + np.minimum(0.0, f - f_lo))
+    flat = np.ascontiguousarray(f, dtype=float).reshape(-1)
+    out = np.empty_like(flat)
+    _delta_rows(flat, beta, f_lo, f_hi, out)
+    return out.reshape(f.shape) if f.ndim else out[0]
 
 
 def _window(f_lo_hz, f_hi_hz) -> tuple[float, float]:
@@ -809,12 +826,13 @@ class DispatchController:
     def step(self, frequency_hz: float) -> np.ndarray:
         """Advance one step at measured frequency ``frequency_hz`` [Hz]; return ``x`` [MW] (m,)."""
         f = float(as_float_array("frequency_hz", frequency_hz, positive=True))
-        delta = self.beta_mw_per_hz * (max(0.0, f - self.f_hi_hz) + min(0.0, f - self.f_lo_hz))
-        return self.step_delta(delta)
+        return self._advance(_delta(f, self.beta_mw_per_hz, self.f_lo_hz, self.f_hi_hz))
 
     def step_delta(self, delta_mw: float) -> np.ndarray:
         """Advance one step with a given required change ``delta_mw`` [MW]; return ``x`` [MW]."""
-        delta = float(as_float_array("delta_mw", delta_mw))
+        return self._advance(float(as_float_array("delta_mw", delta_mw)))
+
+    def _advance(self, delta: float) -> np.ndarray:
         x = np.empty(len(self.fleet))
         _step_1d(self._code, delta, self.d_mw, self._c_up, self._c_dn, self._r_lo, self._r_hi,
                  self._x_lo, self._x_hi, x, *self._sparse)
