@@ -297,3 +297,25 @@ def test_cli_duplicate_scenario_names_are_rejected(tmp_path):
     text = " ".join(res.output.split())
     assert "both define the scenario name 'fast_10x'" in text and "other.toml" in text
     assert "'fast_10x'" in text
+
+
+def test_cli_out_is_written_atomically(tmp_path, monkeypatch):
+    # a write that fails half-way leaves the previous file whole and no partial file (review Y5)
+    import pandas as pd
+    from typer.testing import CliRunner
+
+    from gridminer.cli import app
+
+    old = "time_s,frequency_hz\n0.0,60.0\n"
+    (tmp_path / "frequency_existing.csv").write_text(old)
+    real = pd.DataFrame.to_csv
+
+    def half_then_fail(self, path, **kw):
+        real(self.iloc[:10], path, **kw)
+        raise OSError("disk full")
+
+    monkeypatch.setattr(pd.DataFrame, "to_csv", half_then_fail)
+    res = CliRunner().invoke(app, ["simulate", "frequency", "--scenario", "existing", "--out", str(tmp_path)])
+    assert res.exit_code != 0
+    assert (tmp_path / "frequency_existing.csv").read_text() == old
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["frequency_existing.csv"]

@@ -38,8 +38,6 @@ def frequency(
     as_json: bool = typer.Option(False, "--json", help="Print the metrics as JSON on stdout."),
 ) -> None:
     """Simulate the frequency after a loss of generation, for each scenario."""
-    import json
-
     from gridminer._validation import check_choice
     from gridminer.config import ConfigError, save_toml
     from gridminer.dynamics import simulate
@@ -83,12 +81,14 @@ def frequency(
         if out is not None:
             from gridminer.dynamics.figures import plot_frequency
 
-            out.mkdir(parents=True, exist_ok=True)
+            from gridminer.data.outputs import write_csv, write_json
+
+            # every file is written whole or not at all (temporary file + rename)
             for n, r in results.items():
-                r.to_frame().to_csv(out / f"frequency_{n}.csv", index=False)
+                write_csv(out / f"frequency_{n}.csv", r.to_frame())
                 save_toml(r.scenario, out / f"scenario_{n}.toml")
-            (out / "metrics.json").write_text(json.dumps(summary, indent=2, allow_nan=False), encoding="utf-8")
             plot_frequency(results, out / "frequency_simulation.png")
+            write_json(out / "metrics.json", summary, allow_nan=False)
             console.print(f"wrote {out}/frequency_simulation.png, metrics.json, frequency_*.csv, scenario_*.toml")
     if as_json:
         print_json(summary)
@@ -131,9 +131,10 @@ def sweep_cmd(
         if out is not None:
             from gridminer.dynamics.figures import plot_sweep
 
-            out.mkdir(parents=True, exist_ok=True)
-            df.to_csv(out / "sweep.csv", index=False)
-            table.to_csv(out / "ranking.csv", index=False)
+            from gridminer.data.outputs import write_csv
+
+            write_csv(out / "sweep.csv", df)
+            write_csv(out / "ranking.csv", table)
             for band in ("0036", "001"):
                 plot_sweep(table, out / f"sweep_{band}.png", band=band)
             console.print(f"wrote {out}/sweep.csv, ranking.csv, sweep_0036.png, sweep_001.png")

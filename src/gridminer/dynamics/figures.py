@@ -21,7 +21,7 @@ def plot_frequency(results: dict, path: str | Path | None = None, *, title: str 
     ----------
     results : dict of str -> SimulationResult
     path : str or pathlib.Path, optional
-        Where to save (PNG/PDF/SVG by suffix); the figure is returned either way.
+        Where to save (PNG/PDF/SVG by suffix, written atomically); the figure is returned either way.
     """
     import matplotlib
 
@@ -58,8 +58,9 @@ def plot_frequency(results: dict, path: str | Path | None = None, *, title: str 
     ax2.legend(fontsize=6, loc="center right", ncol=2)
     fig.tight_layout()
     if path is not None:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=150)
+        from gridminer.data.outputs import save_figure
+
+        save_figure(fig, path, dpi=150)
     return fig
 
 
@@ -94,6 +95,7 @@ def plot_sweep(table, path: str | Path | None = None, band: str = "001"):
     fig.colorbar(im, ax=ax, label="seconds gained by the miners")
     fig.tight_layout()
     if path is not None:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=150)
+        from gridminer.data.outputs import save_figure
+
+        save_figure(fig, path, dpi=150)
     return fig
