@@ -167,12 +167,19 @@ def test_sweep_shows_where_the_ranking_collapses():
 def test_recovery_time_definitions():
     t = np.arange(0.0, 10.0, 1.0)
     f = 60.0 + np.array([0, 0, -0.2, -0.05, -0.005, 0.02, 0.005, 0.0, 0.001, 0.0])
-    assert metrics.recovery_time(t, f, 1.0, 0.01) == pytest.approx(5.0)  # in band from t = 6
-    assert metrics.recovery_time(t, f, 1.0, 0.036) == pytest.approx(3.0)  # from t = 4
+    assert metrics.recovery_time(t, f, 1.0, 0.01, min_dwell_s=3.0) == pytest.approx(5.0)  # in band from t = 6
+    assert metrics.recovery_time(t, f, 1.0, 0.036, min_dwell_s=3.0) == pytest.approx(3.0)  # from t = 4
     f2 = f.copy()
     f2[-1] = 59.98
-    assert metrics.recovery_time(t, f2, 1.0, 0.01) is None
-    assert metrics.recovery_time(t, np.full(10, 60.0), 1.0, 0.01) == 0.0
+    assert metrics.recovery_time(t, f2, 1.0, 0.01, min_dwell_s=0.0) is None
+    assert metrics.recovery_time(t, np.full(10, 60.0), 1.0, 0.01, min_dwell_s=8.0) == 0.0
+    # minimum dwell (review Y7): entering the band at the last sample is not "stayed"
+    f3 = f.copy()
+    f3[:-1] = 59.9
+    assert metrics.recovery_time(t, f3, 1.0, 0.01, min_dwell_s=0.0) == pytest.approx(8.0)
+    assert metrics.recovery_time(t, f3, 1.0, 0.01) is None  # default: 10 s in band
+    assert metrics.recovery_time(t, f, 1.0, 0.01, min_dwell_s=3.01) is None  # 3 s in band, 3.01 asked
+    assert metrics.recovery_time(t, np.full(10, 60.0), 1.0, 0.01) is None  # run ends 8 s after the event
     assert metrics.nadir(t, f, 1.0) == (pytest.approx(59.8), 2.0)
     with pytest.raises(ValueError, match="t_s"):
         metrics.recovery_time(t[::-1], f, 1.0, 0.01)

@@ -10,7 +10,7 @@ import numpy as np
 
 from gridminer._validation import as_float_array
 
-__all__ = ["nadir", "rocof", "recovery_time", "summary", "BANDS_HZ"]
+__all__ = ["nadir", "rocof", "recovery_time", "summary", "BANDS_HZ", "MIN_DWELL_S"]
 
 BANDS_HZ = (0.036, 0.01)
 """Recovery bands [Hz]: ERCOT's governor deadband and a tight band."""
@@ -49,28 +49,59 @@ def rocof(t_s, f_hz, t_event_s: float, window_s: float = 0.5) -> float:
     return float((f2 - f1) / w)
 
 
-def recovery_time(t_s, f_hz, t_event_s: float, band_hz: float, f0_hz: float = 60.0) -> float | None:
+MIN_DWELL_S = 10.0
+"""Minimum time [s] the frequency must stay in the band before the end of the run for a
+recovery to count (a trajectory that only enters the band at the last samples has not been
+shown to stay there)."""
+
+
+def recovery_time(t_s, f_hz, t_event_s: float, band_hz: float, f0_hz: float = 60.0,
+                  min_dwell_s: float = MIN_DWELL_S) -> float | None:
     """Seconds after the event until ``|f - f0| <= band`` and stays so to the end of the run.
 
-    Returns ``0.0`` if the frequency never leaves the band after the event, and ``None`` when
-    it is outside the band at the last sample (not recovered within the run). The instant is
-    the first sample of the final in-band stretch (resolution: the sample spacing).
+    Parameters
+    ----------
+    t_s, f_hz : array_like
+        Time [s] (strictly increasing) and frequency [Hz].
+    t_event_s : float
+        Time of the event [s].
+    band_hz : float
+        Half-width of the band around ``f0_hz`` [Hz].
+    f0_hz : float
+        Nominal frequency [Hz].
+    min_dwell_s : float
+        The final in-band stretch must last at least this long [s] (default
+        :data:`MIN_DWELL_S` = 10 s) up to the last sample, else the recovery is not
+        established within the run and ``None`` is returned.
+
+    Returns
+    -------
+    float or None
+        ``0.0`` if the frequency never leaves the band after the event (and the run lasts
+        ``min_dwell_s`` after it), ``None`` when it is outside the band at the last sample or
+        entered it less than ``min_dwell_s`` before the end (not recovered within the run).
+        The instant is the first sample of the final in-band stretch (resolution: the
+        sample spacing).
     """
     t, f = _check(t_s, f_hz)
     band = float(as_float_array("band_hz", band_hz, positive=True))
+    dwell = float(as_float_array("min_dwell_s", min_dwell_s, nonnegative=True))
     sel = t >= t_event_s
     out = (np.abs(f - f0_hz) > band) & sel
     if out[-1]:
         return None
     if not out.any():
-        return 0.0
-    last_out = int(np.flatnonzero(out)[-1])
-    return float(t[last_out + 1] - t_event_s)
+        return 0.0 if t[-1] - t_event_s >= dwell else None
+    first_in = int(np.flatnonzero(out)[-1]) + 1
+    if t[-1] - t[first_in] < dwell:
+        return None
+    return float(t[first_in] - t_event_s)
 
 
 def summary(t_s, f_hz, t_event_s: float, f0_hz: float = 60.0, rocof_window_s: float = 0.5) -> dict:
     """The standard metrics: ``nadir_hz``, ``nadir_time_s`` (after the event), ``rocof_hz_per_s``,
-    ``recovery_s_0036``, ``recovery_s_001`` (``None`` if never within the run), ``final_hz``.
+    ``recovery_s_0036``, ``recovery_s_001`` (``None`` if not in the band for the last
+    :data:`MIN_DWELL_S` seconds of the run), ``final_hz``.
     When the run ends before ``t_event + rocof_window`` only ``nadir_hz`` (the minimum) and
     ``final_hz`` are given, the others are ``None``."""
     t = np.asarray(t_s, dtype=float)
