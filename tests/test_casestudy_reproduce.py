@@ -129,6 +129,12 @@ def test_reproduce_from_shared_data_end_to_end(tmp_path, shared_data):
     assert res.exit_code == 0, res.output
     results, text = _check_outputs(out)
     assert results["synthetic"] is False and "SYNTHETIC DATA" not in text
+    # review #10: the configuration saved is the one used (absolute data folder, resolved store);
+    # results.json written once with the total time; no temporary files left
+    saved = load_toml(ReproduceConfig, out / "config.toml")
+    assert saved.data_dir == str(shared_data.resolve()) and saved.store == str((tmp_path / "store").resolve())
+    assert results["timings_s"]["total"] >= results["timings_s"]["report"] > 0
+    assert not [p.name for p in out.iterdir() if p.name.startswith(".")]
     assert results["missing"] == {}
     assert [results["table1"][p]["mean_price_usd_per_mw"] for p in ("REGUP", "REGDN", "RRS", "NSPIN")] == [21.67, 8.46, 20.31, 22.49]
     assert results["table1"]["REGUP"]["deployment_rate"] == 0.16
@@ -189,6 +195,7 @@ def test_config_overrides_reach_the_results(tmp_path):
     assert set(r["strategies"]["never"]["annual_profit_usd_per_mw"]) == {"2020", "2021"}
     saved = load_toml(ReproduceConfig, out / "config.toml")
     assert saved.capacity_mw == 2.5 and saved.start == "2020-07-01" and saved.demo is True
+    assert "total" in r["timings_s"] and saved.store is None  # the demo uses no store
 
 
 def test_sweeps_follow_dam_electricity_and_carry_their_own_note(tmp_path):

@@ -8,6 +8,8 @@ Images are the PNGs in ``figures/`` beside the page (each linked to its SVG).
 from __future__ import annotations
 
 import html
+import os
+import tempfile
 from pathlib import Path
 
 __all__ = ["render_report", "write_report"]
@@ -270,8 +272,24 @@ def _share_table(t: dict) -> str:
     return "<table><tr><th>price above</th><th>share of hours by period</th></tr>" + "".join(rows) + "</table>"
 
 
-def write_report(path: str | Path, results: dict, config: dict, note: str) -> Path:
-    """Write the report to ``path`` (UTF-8)."""
+def atomic_write_text(path: str | Path, text: str) -> Path:
+    """Write ``text`` (UTF-8) to a temporary sibling of ``path`` and move it into place.
+
+    A crash never leaves a half-written file; an existing file is replaced only when the new
+    one is complete.
+    """
     path = Path(path)
-    path.write_text(render_report(results, config, note), encoding="utf-8")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
     return path
+
+
+def write_report(path: str | Path, results: dict, config: dict, note: str) -> Path:
+    """Write the report to ``path`` (UTF-8, atomically)."""
+    return atomic_write_text(path, render_report(results, config, note))

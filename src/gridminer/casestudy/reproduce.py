@@ -526,14 +526,19 @@ def run(cfg: ReproduceConfig, out: str | Path, *, console=None, progress: bool =
         with stages.stage("report"):
             tables = _write_tables(out / "tables", hourly, econ, dep, grids, bt, sw_e, sw_l, cfg)
             results["tables"] = {k: str(Path(v).relative_to(out)) for k, v in tables.items()}
-            results["timings_s"] = {k: round(v, 3) for k, v in stages.times.items()}
             results["figures"] = {k: {e: str(Path(p).relative_to(out)) for e, p in v.items()} for k, v in figs.items()}
-            results = _finite(results)
-            save_toml(cfg, out / "config.toml")
-            (out / "results.json").write_text(json.dumps(results, indent=2, allow_nan=False), encoding="utf-8")
-            report.write_report(out / "report.html", results, cfg.model_dump(mode="json"), note)
+            # the configuration actually used: absolute data folder and the resolved store
+            resolved = cfg.model_copy(update={
+                "data_dir": None if cfg.data_dir is None else str(Path(cfg.data_dir).resolve()),
+                "store": None if info.get("store") is None else str(Path(info["store"]).resolve()),
+            })
+            save_toml(resolved, out / "config.toml")
+    results["timings_s"] = {k: round(v, 3) for k, v in stages.times.items()}
     results["timings_s"]["total"] = round(time.perf_counter() - t_start, 3)
-    (out / "results.json").write_text(json.dumps(_finite(results), indent=2, allow_nan=False), encoding="utf-8")
+    results = _finite(results)
+    # each output written once, atomically (temporary sibling + os.replace), after every number is known
+    report.atomic_write_text(out / "results.json", json.dumps(results, indent=2, allow_nan=False))
+    report.write_report(out / "report.html", results, resolved.model_dump(mode="json"), note)
     return results
 
 
