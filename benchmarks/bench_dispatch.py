@@ -98,7 +98,7 @@ def _run_sort(delta, c_up, c_dn, r_lo, r_hi):
 REPEAT = 1
 
 
-@njit(cache=True)
+@njit  # no cache=True: numba's cache does not notice changes in the gridminer kernels it calls
 def _run_kept(delta, c_up, c_dn, r_lo, r_hi):
     """Same loop as :func:`_run_sort` with gridminer's sparse kernel (kept order)."""
     n_ep, n_t = delta.shape
