@@ -79,9 +79,8 @@ def frequency(
                                      "backend": r.backend}
                                  for n, r in results.items()}}
         if out is not None:
-            from gridminer.dynamics.figures import plot_frequency
-
             from gridminer.data.outputs import write_csv, write_json
+            from gridminer.dynamics.figures import plot_frequency
 
             # every file is written whole or not at all (temporary file + rename)
             for n, r in results.items():
@@ -129,9 +128,8 @@ def sweep_cmd(
         df = sweep(default_scenarios(), floats("--beta", beta), floats("--loss", loss))
         table = ranking_table(df)
         if out is not None:
-            from gridminer.dynamics.figures import plot_sweep
-
             from gridminer.data.outputs import write_csv
+            from gridminer.dynamics.figures import plot_sweep
 
             write_csv(out / "sweep.csv", df)
             write_csv(out / "ranking.csv", table)
