@@ -167,6 +167,35 @@ def test_fairness_per_direction_is_not_diluted_by_unused_capacity():
     assert met["fairness_jain"] == pytest.approx(1.25 ** 2 / (2 * 1.0625))
 
 
+def test_one_way_facility_is_flagged_and_logged(caplog):
+    """Review D6: a Reg-Up-only facility with ramp_dn = 0 can never come back from Reg-Up."""
+    import logging
+
+    fleet = Fleet(["up_only", "both"], [20.0, 10.0], [0.0, 10.0], [1.0, 1.0], [0.0, 1.0])
+    f = np.r_[np.full(450, 59.9), np.full(450, 60.1)]  # low for half an hour, then high
+    with caplog.at_level(logging.WARNING, logger="gridminer.dispatch"):
+        r = simulate(f, fleet, "equitable", beta_mw_per_hz=1000.0)
+    assert "1 facility(ies) ('up_only') have Reg-Up capacity but ramp_dn_mw_per_s = 0" in caplog.text
+    # consistent with Eq. x_bounds: stuck at -20 MW for the whole second half hour
+    np.testing.assert_array_equal(r.d_mw[450:, 0], -20.0)
+    assert r.d_mw[-1, 1] == 10.0
+    met = r.metrics()
+    assert met["facilities_cannot_return"] == ["up_only"]
+    assert met["facilities"]["up_only"]["cannot_return_from_up"] is True
+    assert met["facilities"]["both"]["cannot_return_from_up"] is False
+    assert met["facilities"]["both"]["cannot_return_from_dn"] is False
+    # the controller (closed-loop hook) warns too; Reg-Down side, and a facility with no
+    # capacity in the stuck direction is not flagged
+    caplog.clear()
+    dn_only = Fleet(["dn", "idle_up"], [0.0, 0.0], [5.0, 5.0], [0.0, 2.0], [1.0, 0.0])
+    with caplog.at_level(logging.WARNING, logger="gridminer.dispatch"):
+        DispatchController(dn_only, beta_mw_per_hz=10.0)
+    assert "('dn') have Reg-Down capacity but ramp_up_mw_per_s = 0" in caplog.text
+    assert [a.tolist() for a in dn_only.one_way()] == [[False, False], [True, False]]
+    # hourly capacities: counted if the facility has the capacity in any hour
+    assert fleet.one_way(c_up_mw=[[0.0, 1.0], [0.0, 1.0]])[0].tolist() == [False, False]
+
+
 def test_jain_index():
     assert jain_index([1, 1, 1]) == pytest.approx(1.0)
     assert jain_index([1, 0]) == pytest.approx(0.5)

@@ -48,6 +48,7 @@ Defaults
 from __future__ import annotations
 
 import itertools
+import logging
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -88,6 +89,8 @@ ERCOT_DEADBAND_HZ = 0.036
 """ERCOT-style frequency deadband half-width [Hz] (the window is ``60 -/+ 0.036 Hz``)."""
 METHODS = ("equitable", "sparse")
 _METHOD_CODE = {"equitable": 0, "sparse": 1}
+
+log = logging.getLogger(__name__)
 
 # relative tolerance used to decide "sufficient resources" / "at a bound" in metrics
 _TOL = 1e-9
@@ -705,6 +708,21 @@ class Fleet:
         step = float(as_float_array("step_s", step_s, positive=True))
         return -self.ramp_up_mw_per_s * step, self.ramp_dn_mw_per_s * step
 
+    def one_way(self, c_up_mw=None, c_dn_mw=None) -> tuple[np.ndarray, np.ndarray]:
+        """Facilities that can move into a direction but never back, bool (m,) each.
+
+        ``(stuck_up, stuck_dn)``: ``stuck_up`` has Reg-Up capacity and ``ramp_up > 0`` but
+        ``ramp_dn = 0``, so once it lowers its consumption (``d < 0``) no step can raise it
+        again and it stays there for the rest of the episode; ``stuck_dn`` symmetrically.
+        Consistent with the definitions (Eq. x_bounds), but rarely what a facility table
+        means. ``c_up_mw``/``c_dn_mw`` (m,) or (episodes, m) override the capacities (a
+        facility counts if it has capacity in any episode).
+        """
+        cu = self.c_up_mw if c_up_mw is None else np.asarray(c_up_mw, dtype=float).reshape(-1, len(self)).max(axis=0)
+        cd = self.c_dn_mw if c_dn_mw is None else np.asarray(c_dn_mw, dtype=float).reshape(-1, len(self)).max(axis=0)
+        up, dn = self.ramp_up_mw_per_s, self.ramp_dn_mw_per_s
+        return (cu > 0) & (up > 0) & (dn == 0), (cd > 0) & (dn > 0) & (up == 0)
+
     @property
     def total_c_up_mw(self) -> float:
         return float(self.c_up_mw.sum())
@@ -814,6 +832,7 @@ class DispatchController:
         self._x_lo = np.empty(m)
         self._x_hi = np.empty(m)
         self._sparse = _sparse_state(m)  # cached sparse orders: speed only, never the result
+        _warn_one_way(fleet)
 
     def reset(self, d0_mw=None) -> None:
         """Start a new episode: ``d = d0`` (the constructor's, or the one given)."""
@@ -844,6 +863,17 @@ class DispatchController:
     def headroom_mw(self) -> tuple[float, float]:
         """Fleet headroom from the current dispatch [MW]: ``(sum(c_up + d), sum(c_dn - d))``."""
         return float((self._c_up + self.d_mw).sum()), float((self._c_dn - self.d_mw).sum())
+
+
+def _warn_one_way(fleet: Fleet, c_up_mw=None, c_dn_mw=None) -> None:
+    """Log a warning naming the facilities that can never return from a direction."""
+    for stuck, where, ramp in zip(fleet.one_way(c_up_mw, c_dn_mw), ("Reg-Up", "Reg-Down"),
+                                  ("ramp_dn_mw_per_s", "ramp_up_mw_per_s")):
+        if stuck.any():
+            names = [str(n) for n in fleet.name[stuck]]
+            shown = ", ".join(repr(n) for n in names[:5]) + (f" and {len(names) - 5} more" if len(names) > 5 else "")
+            log.warning("%d facility(ies) (%s) have %s capacity but %s = 0: once dispatched into %s they can "
+                        "never move back and stay there until the episode ends", len(names), shown, where, ramp, where)
 
 
 def _check_d0(d0_mw, fleet: Fleet, check: bool = True) -> np.ndarray:
@@ -1007,8 +1037,12 @@ class DispatchResult:
           (|energy up| + energy down) / (up + down capacity-hours), pooled. ``None`` when
           undefined (nothing deployed in that direction, or no capacity in it).
 
+        * ``facilities_cannot_return``: names of the facilities flagged by
+          :meth:`Fleet.one_way` (capacity and ramp into a direction, zero ramp back).
+
         Per facility: capacities, energy up/down [MWh], ``deployment_rate_up`` (<= 0) and
-        ``deployment_rate_dn`` (>= 0), hours at a capacity limit, steps moved, movement.
+        ``deployment_rate_dn`` (>= 0), hours at a capacity limit, steps moved, movement,
+        ``cannot_return_from_up`` / ``cannot_return_from_dn`` (:meth:`Fleet.one_way`).
         """
         dt_h = self.step_s / 3600.0
         hours = self.hours
@@ -1027,6 +1061,7 @@ class DispatchResult:
             rate_up = np.where(cap_h_up > 0, e_up / cap_h_up, 0.0)
             rate_dn = np.where(cap_h_dn > 0, e_dn / cap_h_dn, 0.0)
         tot_up, tot_dn = cap_h_up.sum(), cap_h_dn.sum()
+        stuck_up, stuck_dn = f.one_way(cu, cd)
         facilities = {}
         for i, name in enumerate(f.name):
             facilities[str(name)] = {
@@ -1040,6 +1075,8 @@ class DispatchResult:
                 "steps_moved": int(self.moved_steps[i]),
                 "share_of_steps_moved": float(self.moved_steps[i] / self.n_steps),
                 "movement_mw": float(self.movement_mw[i]),
+                "cannot_return_from_up": bool(stuck_up[i]),
+                "cannot_return_from_dn": bool(stuck_dn[i]),
             }
         return {
             "method": self.method,
@@ -1070,6 +1107,7 @@ class DispatchResult:
             "fairness_jain": _json_float(jain_index(per_cap[cap > 0])),
             "fairness_jain_up": _json_float(jain_index(np.abs(rate_up)[cap_h_up > 0])),
             "fairness_jain_dn": _json_float(jain_index(rate_dn[cap_h_dn > 0])),
+            "facilities_cannot_return": [str(n) for n in f.name[stuck_up | stuck_dn]],
             "facilities": facilities,
         }
 
@@ -1187,6 +1225,7 @@ def simulate(frequency_hz, fleet: Fleet, method: str = "equitable", beta_mw_per_
         raise ValueError(f"d0_mw: facility {str(fleet.name[i])!r} starts at {d0[i]} MW, outside its capacities "
                          f"[{-c_up_e[e, i]}, {c_dn_e[e, i]}] in episode {e}")
     r_lo, r_hi = fleet.ramp_bounds(step)
+    _warn_one_way(fleet, c_up_e, c_dn_e)
     x_out = np.zeros((n, m) if keep_paths else (1, 1))
     d_out = np.zeros((n, m) if keep_paths else (1, 1))
     sum_x = np.zeros(n)
