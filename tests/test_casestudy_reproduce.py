@@ -135,7 +135,12 @@ def test_reproduce_from_shared_data_end_to_end(tmp_path, shared_data):
     assert saved.data_dir == str(shared_data.resolve()) and saved.store == str((tmp_path / "store").resolve())
     assert results["timings_s"]["total"] >= results["timings_s"]["report"] > 0
     assert not [p.name for p in out.iterdir() if p.name.startswith(".")]
-    assert results["missing"] == {}
+    # review #7: the public record lacks procured and deployed quantities; the report names them
+    assert set(results["missing"]) == {"capacity_deployed", "table1_procured"}
+    assert results["missing"]["capacity_deployed"].startswith(
+        "ercot_as_procured / ercot_as_plan and ercot_regulation_deployed missing for 2019-01-01..2023-01-01")
+    assert "REGUP, REGDN" in results["missing"]["table1_procured"] and "2022" in results["missing"]["table1_procured"]
+    assert "Missing inputs" in text
     assert [results["table1"][p]["mean_price_usd_per_mw"] for p in ("REGUP", "REGDN", "RRS", "NSPIN")] == [21.67, 8.46, 20.31, 22.49]
     assert results["table1"]["REGUP"]["deployment_rate"] == 0.16
     assert "assumption" in results["table1"]["REGUP"]["source"]["deployment_rate"]

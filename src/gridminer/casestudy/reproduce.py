@@ -379,6 +379,12 @@ def run(cfg: ReproduceConfig, out: str | Path, *, console=None, progress: bool =
             results["table1"] = paper.table1(hourly_all, dep_all.subset(t1_mask) if t1_mask.any() else None, cfg.table1_year)
             if not t1_mask.any():
                 missing["table1"] = f"ercot_as_prices missing for {cfg.table1_year}"
+            no_proc = [p for p, v in results["table1"].items() if p in ("REGUP", "REGDN") and v.get("mean_procured_mw") is None]
+            if no_proc:
+                missing["table1_procured"] = (f"ercot_as_procured / ercot_as_plan (procured {', '.join(no_proc)} MW) missing for "
+                                              f"{cfg.table1_year}: Table I 'capacity procured' cells are empty"
+                                              + ("" if dep.source == "measured" else
+                                                 "; the deployment-rate row is the stated assumption, not data"))
             results["energy_per_btc_mwh"] = paper.table2(cfg.machines, cfg.table2_difficulty, cfg.table2_subsidy_btc)
             results["share_hours_price_above_usd_per_mw"] = paper.share_hours_above(hourly_all, cfg.price_thresholds_usd_per_mw)
 
@@ -479,6 +485,13 @@ def run(cfg: ReproduceConfig, out: str | Path, *, console=None, progress: bool =
                 figs[name] = F.save(fig, figdir, name)
 
             by_hour, measured = paper.capacity_by_hour(hourly, dep)
+            if not measured:
+                absent = [c for c, col in (("ercot_as_procured / ercot_as_plan", "procured_regup_mw"),
+                                           ("ercot_regulation_deployed", "deployed_regup_mw"))
+                          if col not in hourly or hourly[col].isna().all()]
+                missing["capacity_deployed"] = (
+                    f"{' and '.join(absent) or 'measured deployment'} missing for {cfg.start}..{cfg.end}: the figure shows "
+                    f"the assumed deployment rates by hour of day ({dep.source}), not procured vs deployed MW")
             put("capacity_deployed", lambda: F.capacity_deployed(by_hour, measured=measured, note=note, synthetic=synthetic))
             if len(hourly):
                 local = hourly[["regup_usd_per_mw", "regdn_usd_per_mw"]].set_axis(hourly.index.tz_convert("America/Chicago"))
