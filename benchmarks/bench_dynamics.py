@@ -81,6 +81,7 @@ def _network(scs, quick):
     import os
     from pathlib import Path
 
+    from gridminer.data.grid import read_network_case
     from gridminer.dynamics.network import andes_available, matching_sfr_scenario, simulate_network
     from gridminer.dynamics.sfr import simulate_sfr
 
@@ -96,7 +97,7 @@ def _network(scs, quick):
         sc = scs[name].model_copy(deep=True)
         sc.network.raw, sc.network.dyr = str(d / "ACTIVSg2000.RAW"), str(d / "ACTIVSg2000_dynamics.dyr")
         net = simulate_network(sc)
-        sfr = simulate_sfr(matching_sfr_scenario(sc))
+        sfr = simulate_sfr(matching_sfr_scenario(sc, *read_network_case(sc.network.raw, sc.network.dyr)))
         a, b = net.metrics, sfr.metrics
         wall = net.extra["wall_s"]
         print(f"{name:36s} {wall:8.1f} {wall / sc.simulation.duration_s:8.3f} {a['nadir_hz']:9.4f} "

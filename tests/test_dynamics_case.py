@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from gridminer.data.grid import read_dyr, read_raw
-from gridminer.dynamics.case import check_case_references, sfr_parameters_from_case
+from gridminer.data.grid import read_dyr, read_network_case, read_raw, read_sfr_parameters
+from gridminer.dynamics.case import check_case_references, sfr_parameters
 from gridminer.dynamics.scenario import GridConfig, load_scenario
 
 
@@ -45,7 +45,8 @@ def test_dyr_record_counts_match_provenance(case_files):
 
 
 def test_derived_parameters_and_defaults_agree(case_files):
-    full = sfr_parameters_from_case(*case_files)
+    full = read_sfr_parameters(*case_files)
+    assert full.source == "ACTIVSg2000.RAW + ACTIVSg2000_dynamics.dyr"
     assert full.inertia_h_s == pytest.approx(4.5107, abs=1e-4)  # ERCOT-scale H of 4-5 s
     assert full.base_mva == pytest.approx(84540.8, abs=0.1)
     assert full.n_machines == 334 and full.n_responsive == 112
@@ -54,7 +55,9 @@ def test_derived_parameters_and_defaults_agree(case_files):
     assert full.largest_unit == (7099, "1") and full.largest_unit_mw == pytest.approx(1350.519)
     # without the tripped unit (bus 6078: 676 MVA, IEEEG1 responsive): one machine, one
     # governor and its H S fewer
-    p = sfr_parameters_from_case(*case_files, exclude=[(6078, "1")])
+    # the computation itself takes the parsed case, no paths (review Y6)
+    case, records = read_network_case(*case_files)
+    p = sfr_parameters(case, records, exclude=[(6078, "1")])
     assert (p.n_machines, p.n_responsive) == (333, 111)
     assert full.base_mva - p.base_mva == pytest.approx(676.0, abs=0.5)
     hs_full, hs = full.inertia_h_s * full.base_mva, p.inertia_h_s * p.base_mva
@@ -62,7 +65,7 @@ def test_derived_parameters_and_defaults_agree(case_files):
     k_full, k = (GridConfig(**x.grid_fields()).governor_gain_mw_per_hz for x in (full, p))
     assert k_full - k == pytest.approx(676.0 / (0.0646 * 60.0), rel=0.02)  # ~174 MW/Hz
     with pytest.raises(ValueError, match=r"exclude: generator\(s\) \[\(1, '9'\)\]"):
-        sfr_parameters_from_case(*case_files, exclude=[(1, "9")])
+        sfr_parameters(case, records, exclude=[(1, "9")])
     # the scenario defaults are these numbers (rounded)
     derived = GridConfig(**p.grid_fields())
     default = GridConfig()

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from gridminer.data.grid import read_network_case
 from gridminer.dynamics.network import andes_available
 from gridminer.dynamics.scenario import load_scenario
 
@@ -108,7 +109,7 @@ def test_generation_trip_nadir_matches_sfr_from_same_case(scenario):
     sc = scenario("existing")
     sc.agc.enabled = False
     net = simulate_network(sc, tf_s=30.0)
-    sfr = simulate_sfr(matching_sfr_scenario(sc))
+    sfr = simulate_sfr(matching_sfr_scenario(sc, *read_network_case(sc.network.raw, sc.network.dyr)))
     assert net.metrics["loss_mw"] == pytest.approx(477.299)
     # stated tolerance: 5 mHz on the nadir (measured: well under 1 mHz), 1.5 s on its time
     assert abs(net.metrics["nadir_hz"] - sfr.metrics["nadir_hz"]) < 0.005
@@ -122,7 +123,7 @@ def test_closed_loop_miners_follow_the_dispatch_engine(scenario):
 
     sc = scenario("miners")
     net = simulate_network(sc, tf_s=30.0)
-    sfr = simulate_sfr(matching_sfr_scenario(sc))
+    sfr = simulate_sfr(matching_sfr_scenario(sc, *read_network_case(sc.network.raw, sc.network.dyr)))
     i = int(np.searchsorted(net.t_s, 20.0))
     j = int(np.searchsorted(sfr.t_s, 20.0))
     # AGC steps at 8, 12, 16, 20 s: the miners have deployed most of the loss by 20 s, as in the SFR
@@ -136,9 +137,9 @@ def test_closed_loop_recovery_matches_sfr(scenario):
     from gridminer.dynamics.sfr import simulate_sfr
 
     sc = scenario("fast_10x")
-    sc.simulation.duration_s = 80.0
+    sc.simulation.duration_s = 90.0  # recovery needs 10 s in the band before the end
     net = simulate_network(sc)
-    sfr = simulate_sfr(matching_sfr_scenario(sc))
+    sfr = simulate_sfr(matching_sfr_scenario(sc, *read_network_case(sc.network.raw, sc.network.dyr)))
     # stated tolerances: 2 s on the +/-0.036 Hz recovery (measured 1.0 s), 10 mHz on f(t)
     # over the whole closed-loop run (measured 6.7 mHz, at 41 s)
     assert net.metrics["recovery_s_0036"] == pytest.approx(sfr.metrics["recovery_s_0036"], abs=2.0)
@@ -147,5 +148,5 @@ def test_closed_loop_recovery_matches_sfr(scenario):
     assert gap.max() < 0.010
     # The +/-0.01 Hz recovery is not compared: the AGC's oscillation peaks at the band edge
     # (network +10.6 mHz, SFR +9.0 mHz at 80 s), so a 1.6 mHz difference moves it from 65 s
-    # (SFR) to 77 s (network, 120-s run) -- ill-conditioned, reported in docs, not asserted.
+    # (SFR) to 77 s (network) -- ill-conditioned, reported, not asserted.
     assert sfr.metrics["recovery_s_001"] < 75.0

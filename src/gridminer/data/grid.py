@@ -5,7 +5,8 @@ the RAW file, and every dynamic record (model name, bus, machine id, parameters)
 file. Parsing errors name the file and the line.
 
 The functions are I/O only; turning the records into aggregated frequency-response parameters
-is :func:`gridminer.dynamics.case.sfr_parameters_from_case`.
+is :func:`gridminer.dynamics.case.sfr_parameters` (:func:`read_sfr_parameters` is the thin
+wrapper taking the two file paths).
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-__all__ = ["RawCase", "read_raw", "read_dyr", "write_dyr", "DyrRecord"]
+__all__ = ["RawCase", "read_raw", "read_dyr", "write_dyr", "DyrRecord", "read_network_case",
+           "read_sfr_parameters"]
 
 
 @dataclass(frozen=True)
@@ -251,3 +253,28 @@ def write_dyr(records, path: str | Path) -> Path:
     tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
     tmp.replace(path)
     return path
+
+
+def read_network_case(raw_path: str | Path, dyr_path: str | Path) -> tuple[RawCase, list[DyrRecord]]:
+    """Read a RAW case and its DYR file: ``(read_raw(raw_path), read_dyr(dyr_path))``."""
+    return read_raw(raw_path), read_dyr(dyr_path)
+
+
+def read_sfr_parameters(raw_path: str | Path, dyr_path: str | Path, **kwargs):
+    """SFR parameters of a RAW + DYR case from the file paths.
+
+    Reads both files and calls :func:`gridminer.dynamics.case.sfr_parameters` with
+    ``kwargs`` (``load_damping_pu``, ``min_headroom_share``, ``exclude``); ``source`` names
+    the two files.
+
+    Returns
+    -------
+    gridminer.dynamics.case.CaseParameters
+    """
+    from dataclasses import replace
+
+    from gridminer.dynamics.case import sfr_parameters
+
+    case, records = read_network_case(raw_path, dyr_path)
+    p = sfr_parameters(case, records, **kwargs)
+    return replace(p, source=f"{Path(raw_path).name} + {Path(dyr_path).name}")

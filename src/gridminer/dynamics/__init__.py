@@ -11,7 +11,7 @@ Two interchangeable backends run one :class:`~gridminer.dynamics.scenario.Scenar
 
 :func:`simulate` dispatches on the backend; :mod:`.metrics` computes nadir, RoCoF and
 recovery times, :mod:`.sweep` the beta x loss sweep, :mod:`.figures` the figures and
-:func:`~gridminer.dynamics.case.sfr_parameters_from_case` derives H, D, R and the governor
+:func:`~gridminer.dynamics.case.sfr_parameters` derives H, D, R and the governor
 share from a RAW + DYR case.
 """
 

@@ -1,7 +1,8 @@
 """Aggregated frequency-response parameters derived from a network case (RAW + DYR).
 
-:func:`sfr_parameters_from_case` turns the machine and governor records of a PSS/E case into
-the parameters of the one-machine system frequency response model (:mod:`.sfr`):
+:func:`sfr_parameters` turns the machine and governor records of a PSS/E case (a
+:class:`~gridminer.data.grid.RawCase` and its DYR records, read by :mod:`gridminer.data.grid`;
+:func:`gridminer.data.grid.read_sfr_parameters` does both from the file paths) into the parameters of the one-machine system frequency response model (:mod:`.sfr`):
 
 * ``base_mva`` S -- sum of MBASE of the in-service generators that have a synchronous machine
   model (GENROU, GENSAL, GENCLS, GENTPJ). Generators without one (the wind/solar plants of
@@ -35,7 +36,7 @@ import pandas as pd
 
 from gridminer._validation import as_float_array
 
-__all__ = ["CaseParameters", "sfr_parameters_from_case", "governed_units", "check_case_references"]
+__all__ = ["CaseParameters", "sfr_parameters", "governed_units", "check_case_references"]
 
 _MACHINES = {"GENROU": 4, "GENSAL": 3, "GENTPJ": 4, "GENCLS": 0}  # index of H in the params
 _GOVERNORS = ("GGOV1", "IEEEG1", "HYGOV", "TGOV1")
@@ -173,16 +174,16 @@ def governed_units(case, records) -> pd.DataFrame:
     return out[(out["status"] == 1) & out["h_s"].notna()].reset_index(drop=True)
 
 
-def sfr_parameters_from_case(raw_path: str | Path, dyr_path: str | Path, *,
-                             load_damping_pu: float = 1.0,
-                             min_headroom_share: float = 0.01,
-                             exclude=()) -> CaseParameters:
-    """Derive the aggregated SFR parameters of a RAW + DYR case.
+def sfr_parameters(case, records, *, load_damping_pu: float = 1.0,
+                   min_headroom_share: float = 0.01, exclude=()) -> CaseParameters:
+    """Derive the aggregated SFR parameters of a RAW + DYR case (pure: no file access).
 
     Parameters
     ----------
-    raw_path, dyr_path : str or pathlib.Path
-        PSS/E v33 RAW and DYR files (e.g. ACTIVSg2000).
+    case : gridminer.data.grid.RawCase
+        The RAW case (:func:`gridminer.data.grid.read_raw`).
+    records : list of gridminer.data.grid.DyrRecord
+        Its dynamic records (:func:`gridminer.data.grid.read_dyr`).
     load_damping_pu : float
         Assumed load damping D [pu load / pu frequency] (not in the case), default 1.0.
     min_headroom_share : float
@@ -198,14 +199,17 @@ def sfr_parameters_from_case(raw_path: str | Path, dyr_path: str | Path, *,
     Raises
     ------
     ValueError
-        No synchronous machine or no responsive governor in the case; inconsistent records.
-    """
-    from gridminer.data.grid import read_dyr, read_raw
+        No synchronous machine or no responsive governor in the case; inconsistent records;
+        an excluded generator that is not an in-service machine.
 
+    See Also
+    --------
+    gridminer.data.grid.read_sfr_parameters : the same from the two file paths.
+    """
+    raw_path = case.path
     d = float(as_float_array("load_damping_pu", load_damping_pu, nonnegative=True))
     share_min = float(as_float_array("min_headroom_share", min_headroom_share, nonnegative=True, upper=1.0))
-    case = read_raw(raw_path)
-    units = governed_units(case, read_dyr(dyr_path))
+    units = governed_units(case, records)
     drop = {(int(b), str(i).strip()) for b, i in exclude}
     if drop:
         keys = list(zip(units["bus"].astype(int), units["id"].astype(str).str.strip()))
@@ -214,13 +218,13 @@ def sfr_parameters_from_case(raw_path: str | Path, dyr_path: str | Path, *,
             raise ValueError(f"exclude: generator(s) {sorted(missing)} are not in-service machines of {raw_path}")
         units = units[[k not in drop for k in keys]].reset_index(drop=True)
     if units.empty:
-        raise ValueError(f"{dyr_path}: no synchronous machine model for any in-service generator of {raw_path}")
+        raise ValueError(f"DYR records: no synchronous machine model for any in-service generator of {raw_path}")
     s = float(units["mbase_mva"].sum())
     h = float((units["h_s"] * units["mbase_mva"]).sum() / s)
     headroom = (units["pmax_mw"] - units["p_mw"]).clip(lower=0.0)
     resp = units[(units["governor"] != "") & (headroom >= share_min * units["mbase_mva"])]
     if resp.empty:
-        raise ValueError(f"{dyr_path}: no governor with headroom among the in-service machines")
+        raise ValueError(f"DYR records: no governor with headroom among the in-service machines of {raw_path}")
     groups = []
     for model, g in resp.groupby("governor", sort=True):
         base, w = g["gov_base_mva"], g["gov_base_mva"]
@@ -238,7 +242,7 @@ def sfr_parameters_from_case(raw_path: str | Path, dyr_path: str | Path, *,
     online = case.online_generators
     big = online.loc[online["p_mw"].idxmax()]
     return CaseParameters(
-        source=f"{Path(raw_path).name} + {Path(dyr_path).name}",
+        source=f"{Path(raw_path).name} + DYR records",
         frequency_hz=case.frequency_hz,
         load_mw=case.total_load_mw,
         online_generation_mw=case.online_generation_mw,

@@ -471,21 +471,30 @@ def simulate_network(scenario, *, controller=None, progress=None, tf_s: float | 
     return res
 
 
-def matching_sfr_scenario(scenario, case_params=None):
+def matching_sfr_scenario(scenario, case, records, case_params=None):
     """The SFR scenario with the network backend's simplifications, for comparison.
 
     Same H and S (machines of the case *without the tripped unit*: after the trip its inertia
     and governor are gone), the scenario's D, the remaining responsive governors with their
     droop, lead/lag and valve (>= 0.05 s) but no turbine lag or reheat, and the loss equal to
-    the tripped generator's output. ``case_params``, when given, must already exclude it.
-    """
-    from gridminer.data.grid import read_raw
-    from gridminer.dynamics.case import sfr_parameters_from_case
+    the tripped generator's output.
 
-    raw, dyr = _case_paths(scenario)
+    Parameters
+    ----------
+    scenario : Scenario
+    case : gridminer.data.grid.RawCase
+    records : list of gridminer.data.grid.DyrRecord
+        The case the network run uses (e.g. ``gridminer.data.grid.read_network_case(
+        scenario.network.raw, scenario.network.dyr)``); no file is read here.
+    case_params : CaseParameters, optional
+        Precomputed :func:`.case.sfr_parameters` of the case; it must already exclude the
+        tripped unit.
+    """
+    from gridminer.dynamics.case import sfr_parameters
+
     trip = scenario.event.generator
-    p = case_params or sfr_parameters_from_case(
-        raw, dyr, exclude=[(trip.bus, trip.id)] if trip is not None else ())
+    p = case_params or sfr_parameters(case, records, load_damping_pu=scenario.grid.load_damping_pu,
+                                      exclude=[(trip.bus, trip.id)] if trip is not None else ())
     data = scenario.model_dump()
     govs = []
     for g in p.governors:
@@ -493,11 +502,9 @@ def matching_sfr_scenario(scenario, case_params=None):
                      "valve_s": max(g["valve_s"], 0.05), "lag_s": g["lag_s"] if g["lag_s"] > 0 else 0.05})
     data["grid"].update(base_mva=p.base_mva, inertia_h_s=p.inertia_h_s,
                         load_mw=p.load_mw, online_generation_mw=p.online_generation_mw, governors=govs)
-    g = scenario.event.generator
-    if g is not None:
-        case = read_raw(raw)
+    if trip is not None:
         on = case.generators
-        hit = on[(on["bus"] == g.bus) & (on["id"].astype(str).str.strip() == g.id.strip())]
+        hit = on[(on["bus"] == trip.bus) & (on["id"].astype(str).str.strip() == trip.id.strip())]
         if not hit.empty:
             data["event"]["loss_mw"] = float(hit["p_mw"].iloc[0])
     return type(scenario).model_validate(data)

@@ -7,7 +7,7 @@ three paper scenarios ship as package data in ``gridminer/dynamics/scenarios/*.t
 
 Defaults (ERCOT scale, from the ACTIVSg2000 synthetic Texas case)
 -----------------------------------------------------------------
-The grid defaults are what :func:`gridminer.dynamics.case.sfr_parameters_from_case` derives
+The grid defaults are what :func:`gridminer.dynamics.case.sfr_parameters` derives
 from ``ACTIVSg2000.RAW`` + ``ACTIVSg2000_dynamics.dyr`` **without the unit tripped by the
 default event** (bus 6078, 676 MVA, IEEEG1: after the trip its inertia and governor are gone;
 a test checks they agree): total load 67,109.2 MW, online generation (before the trip)
@@ -84,8 +84,8 @@ class GovernorConfig(Config):
 
 
 def _activsg2000_governors() -> list[GovernorConfig]:
-    # sfr_parameters_from_case(ACTIVSg2000.RAW, ACTIVSg2000_dynamics.dyr,
-    #                          exclude=[(6078, "1")]).governors, rounded (a test checks them)
+    # read_sfr_parameters(ACTIVSg2000.RAW, ACTIVSg2000_dynamics.dyr,
+    #                     exclude=[(6078, "1")]).governors, rounded (a test checks them)
     return [
         GovernorConfig(name="GGOV1", share=0.30412, droop_pu=0.041842, headroom_mw=10096.0,
                        lead_s=5.0, lag_s=12.0555, valve_s=0.5, turbine_s=0.5),
