@@ -151,8 +151,13 @@ def test_tracking_error_mwh_is_the_dispatch_shortfall_energy():
     # capacity alone binding (fast ramp): no shortfall, although Delta is unmet every step
     fast = Fleet(["a"], [10.0], [10.0], [100.0], [100.0])
     r = simulate(f, fast, "equitable", beta_mw_per_hz=100.0)
-    assert r.metrics()["tracking_error_mwh"] == pytest.approx(0.0, abs=1e-12)
+    assert r.metrics()["tracking_error_mwh"] == 0.0
     assert r.metrics()["share_saturated"] == pytest.approx(0.8)  # steps 3-10 at capacity
+    # many facilities tracking a noisy request: rounding in sum(d) is not reported as shortfall
+    rng = np.random.default_rng(4)
+    big = Fleet([f"f{i}" for i in range(37)], rng.uniform(1, 9, 37), rng.uniform(1, 9, 37), 50.0, 50.0)
+    r = simulate(synthetic_frequency(900, seed=4), big, "equitable", beta_mw_per_hz=50.0)
+    assert r.metrics()["share_saturated"] == 0.0 and r.metrics()["tracking_error_mwh"] == 0.0
 
 
 def test_fairness_per_direction_is_not_diluted_by_unused_capacity():

@@ -381,8 +381,9 @@ def _run(method, delta, episode, d0, c_up_e, c_dn_e, r_lo, r_hi, keep, x_out, d_
     ending at a capacity limit (all accumulated, so a run may be split into chunks at
     episode boundaries); ``shortfall`` (N,) the requested minus the actual fleet dispatch
     after each step, ``R - sum(d)``, with ``R = sum(d0)`` at each episode start and
-    ``R <- clip(R + delta, -sum(c_up), sum(c_dn))`` [MW]. ``x_out``/``d_out`` (N, m) are
-    filled only when ``keep``.
+    ``R <- clip(R + delta, -sum(c_up), sum(c_dn))`` [MW] (a difference within 1e-9 of the
+    fleet capacity is rounding: ``R`` is set to ``sum(d)``, shortfall 0). ``x_out``/``d_out``
+    (N, m) are filled only when ``keep``.
     """
     n = delta.shape[0]
     m = d0.shape[0]
@@ -416,7 +417,10 @@ def _run(method, delta, episode, d0, c_up_e, c_dn_e, r_lo, r_hi, keep, x_out, d_
             req = _sum(d)
         _step_1d(method, delta[t], d, c_up, c_dn, r_lo, r_hi, x_lo, x_hi, x, perm, key, iwork)
         req = min(cd_tot, max(-cu_tot, req + delta[t]))
-        shortfall[t] = req - _sum(d)
+        held = _sum(d)
+        if abs(req - held) <= _TOL * max(1.0, cu_tot + cd_tot):  # rounding: on track, re-anchor
+            req = held
+        shortfall[t] = req - held
         k = 0
         for i in range(m):  # branch-free so that it vectorises
             xi = x[i]
@@ -866,14 +870,19 @@ class DispatchController:
 
 
 def _warn_one_way(fleet: Fleet, c_up_mw=None, c_dn_mw=None) -> None:
-    """Log a warning naming the facilities that can never return from a direction."""
+    """Log a warning naming the facilities that can never return from a direction (once per
+    fleet object and message, not at every run with the same fleet)."""
+    warned = fleet.__dict__.setdefault("_one_way_warned", set())
     for stuck, where, ramp in zip(fleet.one_way(c_up_mw, c_dn_mw), ("Reg-Up", "Reg-Down"),
                                   ("ramp_dn_mw_per_s", "ramp_up_mw_per_s")):
         if stuck.any():
             names = [str(n) for n in fleet.name[stuck]]
             shown = ", ".join(repr(n) for n in names[:5]) + (f" and {len(names) - 5} more" if len(names) > 5 else "")
-            log.warning("%d facility(ies) (%s) have %s capacity but %s = 0: once dispatched into %s they can "
-                        "never move back and stay there until the episode ends", len(names), shown, where, ramp, where)
+            msg = (f"{len(names)} facility(ies) ({shown}) have {where} capacity but {ramp} = 0: once dispatched "
+                   f"into {where} they can never move back and stay there until the episode ends")
+            if msg not in warned:
+                warned.add(msg)
+                log.warning("%s", msg)
 
 
 def _check_d0(d0_mw, fleet: Fleet, check: bool = True) -> np.ndarray:
@@ -943,7 +952,8 @@ class DispatchResult:
     actual fleet dispatch after each step [MW]: the request ``R`` integrates ``Delta`` like
     the dispatch does, ``R[t+1] = clip(R[t] + Delta[t], -sum(c_up), sum(c_dn))`` from
     ``R = sum(d0)`` at each episode start, so it is what the fleet would hold without ramp
-    limits; ``R - sum(d) > 0`` means too little Reg-Down (or too much Reg-Up) held.
+    limits; ``R - sum(d) > 0`` means too little Reg-Down (or too much Reg-Up) held
+    (differences within 1e-9 of the fleet capacity are rounding and set to 0).
     ``episode_steps`` (episodes,) is the length of each episode; ``index`` the time index
     of a Series input (else ``None``).
     """
