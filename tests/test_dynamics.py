@@ -326,3 +326,23 @@ def test_cli_out_is_written_atomically(tmp_path, monkeypatch):
     assert res.exit_code != 0
     assert (tmp_path / "frequency_existing.csv").read_text() == old
     assert sorted(p.name for p in tmp_path.iterdir()) == ["frequency_existing.csv"]
+
+
+def test_agc_window_follows_the_grid_frequency():
+    # review Y8: the AGC window defaulted to 60 Hz whatever grid.frequency_hz said
+    sc = load_scenario("existing")
+    assert (sc.agc.f_lo_hz, sc.agc.f_hi_hz) == (60.0, 60.0)
+    data = sc.model_dump()
+    data["grid"]["frequency_hz"] = 50.0
+    data["agc"].pop("f_lo_hz")
+    data["agc"].pop("f_hi_hz")
+    sc50 = Scenario.model_validate(data)
+    assert (sc50.agc.f_lo_hz, sc50.agc.f_hi_hz) == (50.0, 50.0)
+    r = simulate_sfr(sc50)
+    assert 49.8 < r.metrics["nadir_hz"] < 50.0 and abs(r.frequency_hz[-1] - 50.0) < 0.1
+    data["agc"].update(f_lo_hz=59.98, f_hi_hz=60.02)
+    with pytest.raises(ValueError, match=r"AGC deadband \[59.98, 60.02\] Hz must contain grid.frequency_hz = 50.0"):
+        Scenario.model_validate(data)
+    sc.grid.frequency_hz = 50.0  # changed after validation: the run refuses it
+    with pytest.raises(ValueError, match="must contain grid.frequency_hz = 50.0"):
+        simulate_sfr(sc)

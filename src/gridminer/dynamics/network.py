@@ -373,7 +373,10 @@ def simulate_network(scenario, *, controller=None, progress=None, tf_s: float | 
     from gridminer.dynamics.agc import build_controller
     from gridminer.dynamics.result import SimulationResult
 
+    from gridminer.dynamics.scenario import check_agc_window
+
     sc = scenario
+    check_agc_window(sc)
     tf = float(tf_s or sc.simulation.duration_s)
     t_wall = time.perf_counter()
     ss, info = prepare_network(sc, classical=classical)

@@ -49,6 +49,7 @@ __all__ = [
     "load_scenario",
     "default_scenarios",
     "scenario_path",
+    "check_agc_window",
 ]
 
 DEFAULT_SCENARIOS = ("existing", "fast_10x", "miners")
@@ -184,15 +185,17 @@ class AGCConfig(Config):
     """The 4-s AGC: the dispatch engine's ``DispatchController`` (paper Eqs. dispatch, x_bounds)."""
 
     beta_mw_per_hz: float = Field(default=2000.0, gt=0.0, description="gain [MW per Hz per step]")
-    f_lo_hz: float = Field(default=60.0, gt=0.0)
-    f_hi_hz: float = Field(default=60.0, gt=0.0)
+    f_lo_hz: float | None = Field(default=None, gt=0.0,
+                                  description="lower edge of the AGC deadband [Hz]; default grid.frequency_hz")
+    f_hi_hz: float | None = Field(default=None, gt=0.0,
+                                  description="upper edge of the AGC deadband [Hz]; default grid.frequency_hz")
     step_s: float = Field(default=4.0, gt=0.0)
     method: str = Field(default="equitable", pattern="^(equitable|sparse)$")
     enabled: bool = True
 
     @model_validator(mode="after")
     def _check(self):
-        if self.f_lo_hz > self.f_hi_hz:
+        if self.f_lo_hz is not None and self.f_hi_hz is not None and self.f_lo_hz > self.f_hi_hz:
             raise ValueError(f"f_lo_hz ({self.f_lo_hz}) must be <= f_hi_hz ({self.f_hi_hz})")
         return self
 
@@ -227,6 +230,12 @@ class Scenario(Config):
 
     @model_validator(mode="after")
     def _check(self):
+        f0 = self.grid.frequency_hz
+        if self.agc.f_lo_hz is None:  # the AGC window defaults to the grid's nominal frequency
+            self.agc.f_lo_hz = min(f0, self.agc.f_hi_hz) if self.agc.f_hi_hz is not None else f0
+        if self.agc.f_hi_hz is None:
+            self.agc.f_hi_hz = max(f0, self.agc.f_lo_hz)
+        check_agc_window(self)
         if self.event.loss_mw > self.grid.online_generation_mw:
             raise ValueError(
                 f"event.loss_mw: a loss of {self.event.loss_mw} MW is larger than the online "
@@ -241,6 +250,21 @@ class Scenario(Config):
         if self.agc.enabled and not self.resources:
             raise ValueError("resources: the AGC is enabled but no regulation resource is given")
         return self
+
+
+def check_agc_window(scenario) -> None:
+    """The AGC deadband ``[agc.f_lo_hz, agc.f_hi_hz]`` must contain ``grid.frequency_hz``.
+
+    Raises
+    ------
+    ValueError
+        Naming both fields, e.g. a 60-Hz AGC window on a 50-Hz grid (the AGC would see a
+        permanent 10-Hz deviation).
+    """
+    f0, a = scenario.grid.frequency_hz, scenario.agc
+    if not (a.f_lo_hz <= f0 <= a.f_hi_hz):
+        raise ValueError(f"agc.f_lo_hz/agc.f_hi_hz: the AGC deadband [{a.f_lo_hz}, {a.f_hi_hz}] Hz must "
+                         f"contain grid.frequency_hz = {f0} Hz")
 
 
 def scenario_path(name: str) -> Path:

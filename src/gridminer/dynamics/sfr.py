@@ -94,7 +94,7 @@ def _deriv(df, gs, gp, db, out):  # pragma: no cover - compiled
 
 @njit(cache=True, nogil=True)
 def _integrate(k0, n, dt, t_loss, loss, m_inv, d_mw, db, gp, state, gs,
-               p_res, cmd, r_up, r_dn, f0, max_dev,
+               p_res, cmd, r_up, r_dn, max_dev,
                out_df, out_pm, out_res):  # pragma: no cover - compiled
     """Advance ``n`` RK4 steps from sample ``k0``; write samples ``k0+1 .. k0+n``.
 
@@ -199,7 +199,12 @@ def initial_rocof_hz_per_s(grid, loss_mw: float) -> float:
     return -loss_mw * grid.frequency_hz / (2.0 * grid.kinetic_energy_mws)
 
 
-def _check_step(sc: Scenario) -> tuple[int, int, int]:
+def _check_step(sc: Scenario) -> tuple[int, int]:
+    """Samples in the run and per AGC step; also re-checks the AGC window against f0 (the
+    scenario may have been changed after validation)."""
+    from gridminer.dynamics.scenario import check_agc_window
+
+    check_agc_window(sc)
     sim, agc = sc.simulation, sc.agc
     dt = sim.dt_s
     n_total = sim.duration_s / dt
@@ -211,7 +216,7 @@ def _check_step(sc: Scenario) -> tuple[int, int, int]:
     if taus and dt > 0.5 * min(taus):
         raise SimulationError(f"simulation.dt_s = {dt} s is too large for the smallest governor time "
                               f"constant ({min(taus)} s): use dt_s <= {0.5 * min(taus)} s")
-    return int(round(n_total)), int(round(n_agc)), int(round(sc.event.time_s / dt))
+    return int(round(n_total)), int(round(n_agc))
 
 
 def simulate_sfr(scenario: Scenario, *, controller=None) -> SimulationResult:
@@ -238,7 +243,7 @@ def simulate_sfr(scenario: Scenario, *, controller=None) -> SimulationResult:
     from gridminer.dynamics.agc import build_controller
 
     sc = scenario
-    n_total, n_agc, _ = _check_step(sc)
+    n_total, n_agc = _check_step(sc)
     dt = sc.simulation.dt_s
     grid = sc.grid
     gp, m_inv, d_mw = sfr_arrays(grid)
@@ -267,7 +272,7 @@ def simulate_sfr(scenario: Scenario, *, controller=None) -> SimulationResult:
         n = min(n_agc - k % n_agc, n_total - k)
         out_cmd[k:k + n] = cmd
         bad = _integrate(k, n, dt, sc.event.time_s, sc.event.loss_mw, m_inv, d_mw, grid.deadband_hz,
-                         gp, state, gs, p_res, cmd, r_up, r_dn, f0, sc.simulation.max_deviation_hz,
+                         gp, state, gs, p_res, cmd, r_up, r_dn, sc.simulation.max_deviation_hz,
                          out_df, out_pm, out_res)
         if bad >= 0:
             raise SimulationError(
