@@ -137,7 +137,8 @@ def read_frequency_trace(path, *, step_s: float = 4.0, gaps: str = "error", tz: 
         sample (8 s) is. ``"error"`` (default) raises naming the row after the first gap;
         ``"interpolate"`` fills the empty bins linearly in time and ``"hold"`` repeats the last
         sample -- both log a warning with the number and total length of the gaps, and record
-        them in ``result.attrs["gaps"]``.
+        them in ``result.attrs["gaps"]`` (a gap that leaves no bin empty, e.g. 9 s -> 14 s in
+        1-s data, has nothing to fill: the bins around it average fewer samples).
     tz : str
         Time zone of naive time stamps.
     max_jitter : float
