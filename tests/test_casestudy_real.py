@@ -171,12 +171,42 @@ def test_choice_grid_equals_brute_force_over_cells(real, dep):
     assert n_checked == 48 * 24
 
 
-def _naive_backtest(h, cap=3.0, window=28, min_days=7, alpha=0.9, lam=0.5, step=0.1):
+def _naive_rho(h, energy, electricity, window):
+    """Realised and known-at-offer rho per hour in plain loops ("flat": 150 MWh/BTC, $50/MWh;
+    energy "jth": 29.5 J/TH, D * 2^32 hashes per block, 6.25 BTC (2022); electricity "dam":
+    the hour's DAM price, known = mean of the same hour's DAM over the past ``window`` days)."""
+    n = len(h)
+    u, uk = h["btc_price_usd"].to_numpy(), h["btc_price_known_usd"].to_numpy()
+    days, hours = h["local_date"].to_numpy(), h["hour"].to_numpy()
+    dam = h["dam_usd_per_mwh"].to_numpy()
+    one_day = np.timedelta64(1, "D")
+    by_day_hour = {}
+    for i in range(n):
+        by_day_hour.setdefault((days[i], hours[i]), []).append(i)
+
+    def e_of(d):
+        return 29.5 * d * 2.0**32 / 1e12 / 6.25 / 3.6e9 if energy == "jth" else 150.0
+
+    rho, rho_k = np.empty(n), np.empty(n)
+    for i in range(n):
+        if electricity == "dam":
+            lam = dam[i]
+            past = [np.mean([dam[j] for j in by_day_hour[(days[i] - k * one_day, hours[i])]])
+                    for k in range(1, window + 1) if (days[i] - k * one_day, hours[i]) in by_day_hour]
+            lam_k = np.mean(past) if past else np.nan
+        else:
+            lam = lam_k = 50.0
+        rho[i] = u[i] / e_of(h["difficulty"].iat[i]) - lam
+        rho_k[i] = uk[i] / e_of(h["difficulty_known"].iat[i]) - lam_k
+    return rho, rho_k
+
+
+def _naive_backtest(h, cap=3.0, window=28, min_days=7, alpha=0.9, lam=0.5, step=0.1, energy="flat", electricity="flat"):
     """Hour-by-hour reference: plain Python loops, the paper's formulas written out."""
     n = len(h)
     pu, pdn = h["regup_usd_per_mw"].to_numpy(), h["regdn_usd_per_mw"].to_numpy()
-    u, uk = h["btc_price_usd"].to_numpy(), h["btc_price_known_usd"].to_numpy()
     days, hours = h["local_date"].to_numpy(), h["hour"].to_numpy()
+    rho_r, rho_k = _naive_rho(h, energy, electricity, window)
     eu, ed = -0.16, 0.25
 
     def worth(p_up, p_dn, rho):
@@ -189,7 +219,7 @@ def _naive_backtest(h, cap=3.0, window=28, min_days=7, alpha=0.9, lam=0.5, step=
             return 0.0, cap
         return 0.0, 0.0
 
-    real_w = [worth(pu[i], pdn[i], u[i] / 150.0 - 50.0) for i in range(n)]
+    real_w = [worth(pu[i], pdn[i], rho_r[i]) for i in range(n)]
     cells = {}
     for i in range(n):
         c = cells.setdefault((h["year"].iat[i], h["month"].iat[i], hours[i]), [0.0, 0.0, 0])
@@ -218,8 +248,8 @@ def _naive_backtest(h, cap=3.0, window=28, min_days=7, alpha=0.9, lam=0.5, step=
             if rows:
                 past_up.append(np.mean([pu[j] for j in rows]))
                 past_dn.append(np.mean([pdn[j] for j in rows]))
-        if len(past_up) >= min_days:
-            rho_hat = uk[i] / 150.0 - 50.0
+        rho_hat = rho_k[i]
+        if len(past_up) >= min_days and not np.isnan(rho_hat):
             ewu, ewd = worth(np.mean(past_up), np.mean(past_dn), rho_hat)
             a, b = choose(ewu, ewd)
             out["month_hour_out_of_sample"][i] = a * wu + b * wd
@@ -235,11 +265,21 @@ def _naive_backtest(h, cap=3.0, window=28, min_days=7, alpha=0.9, lam=0.5, step=
     return out
 
 
-def test_vectorised_backtest_equals_naive_hourly_loop(real):
-    sample = select_period(real, "2022-06-01", "2022-07-20")
+@pytest.mark.parametrize("start, end, energy, electricity", [
+    ("2022-06-01", "2022-07-20", "flat", "flat"),
+    # review #8: a sample with the 25-hour fall-back day 2022-11-06, the hourly DAM price and the J/TH path
+    ("2022-10-15", "2022-11-20", "flat", "dam"),
+    ("2022-10-15", "2022-11-20", "jth", "dam"),
+])
+def test_vectorised_backtest_equals_naive_hourly_loop(real, start, end, energy, electricity):
+    sample = select_period(real, start, end)
+    if start == "2022-10-15":
+        assert (sample["local_date"] == pd.Timestamp("2022-11-06")).sum() == 25
     dep = deployment_rates(sample, "paper_2022_flat")
-    fast = backtest(sample, Economics(), dep, capacity_mw=3.0)
-    slow = _naive_backtest(sample)
+    econ = Economics(mwh_per_btc=None if energy == "jth" else 150.0, efficiency_j_per_th=29.5,
+                     electricity_usd_per_mwh=None if electricity == "dam" else 50.0)
+    fast = backtest(sample, econ, dep, capacity_mw=3.0)
+    slow = _naive_backtest(sample, energy=energy, electricity=electricity)
     for s in STRATEGIES:
         np.testing.assert_allclose(fast.profit[s].to_numpy(), slow[s], rtol=0, atol=1e-9, err_msg=s)
     assert (fast.profit["month_hour_out_of_sample"] != 0).any() and (fast.profit["risk_aware_cvar"] != 0).any()

@@ -142,8 +142,11 @@ def test_reproduce_from_shared_data_end_to_end(tmp_path, shared_data):
     assert "REGUP, REGDN" in results["missing"]["table1_procured"] and "2022" in results["missing"]["table1_procured"]
     assert "Missing inputs" in text
     assert [results["table1"][p]["mean_price_usd_per_mw"] for p in ("REGUP", "REGDN", "RRS", "NSPIN")] == [21.67, 8.46, 20.31, 22.49]
-    assert results["table1"]["REGUP"]["deployment_rate"] == 0.16
-    assert "assumption" in results["table1"]["REGUP"]["source"]["deployment_rate"]
+    # the store has no deployments, so the rate is the paper's assumption -- and says so (the value itself
+    # is the assumption fed back, review #8: what can fail is which source was picked and how it is labelled)
+    assert results["data_span"]["ercot_regulation_deployed"]["available"] is False
+    assert results["assumptions"]["deployment_source"] == "paper_2022_flat"
+    assert results["table1"]["REGUP"]["source"]["deployment_rate"].startswith("assumption (paper_2022_flat)")
     assert round(results["energy_per_btc_mwh"]["Antminer S19 XP"]["paper"]) == 147
     assert round(100 * results["share_hours_price_above_usd_per_mw"]["REGUP"]["100"]["2019-2022"], 3) == 2.333
     for s, v in results["strategies"].items():
