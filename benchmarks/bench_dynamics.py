@@ -72,8 +72,23 @@ def main(argv=None):
         print(f"{name:42s} {t * 1e3:12.2f} {ratio:16.1f}")
     print(f"goal: SFR 120-s scenario < 50 ms -> {'met' if t_numba < 0.05 else 'NOT met'} "
           f"({t_numba * 1e3:.2f} ms; {t_numba / 120 * 1e3:.3f} ms per simulated second)")
+    _scenario_table(scs)
     if args.network:
         _network(scs, args.quick)
+
+
+def _scenario_table(scs):
+    """The three default scenarios on the SFR backend: the figures docs/performance.md quotes."""
+    from gridminer.dynamics.sfr import simulate_sfr
+
+    fmt = lambda v: "never" if v is None else f"{v:.2f}"  # noqa: E731
+    print(f"\n{'SFR scenario (120 s)':24s} {'loss MW':>8s} {'nadir Hz':>9s} {'t_nadir s':>9s} "
+          f"{'RoCoF Hz/s':>10s} {'rec 0.036 s':>11s} {'rec 0.01 s':>10s} {'final Hz':>9s}")
+    for name, sc in scs.items():
+        m = simulate_sfr(sc).metrics
+        print(f"{name:24s} {m['loss_mw']:8.1f} {m['nadir_hz']:9.4f} {m['nadir_time_s']:9.2f} "
+              f"{m['rocof_hz_per_s']:10.4f} {fmt(m['recovery_s_0036']):>11s} {fmt(m['recovery_s_001']):>10s} "
+              f"{m['final_hz']:9.4f}")
 
 
 def _network(scs, quick):
