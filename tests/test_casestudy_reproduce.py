@@ -141,6 +141,11 @@ def test_reproduce_from_shared_data_end_to_end(tmp_path, shared_data):
         "ercot_as_procured / ercot_as_plan and ercot_regulation_deployed missing for 2019-01-01..2023-01-01")
     assert "REGUP, REGDN" in results["missing"]["table1_procured"] and "2022" in results["missing"]["table1_procured"]
     assert "Missing inputs" in text
+    # review #11: the example window's length is stated (5 days; the paper's text says "4-day")
+    import html
+
+    assert "(5 operating days, Central time)" in text and "'4-day example'" in html.unescape(text)
+    assert "Jun 28 – Jul 2, 2022 (5 days)" in (out / "figures" / "profit_margin_example.svg").read_text()
     assert [results["table1"][p]["mean_price_usd_per_mw"] for p in ("REGUP", "REGDN", "RRS", "NSPIN")] == [21.67, 8.46, 20.31, 22.49]
     # the store has no deployments, so the rate is the paper's assumption -- and says so (the value itself
     # is the assumption fed back, review #8: what can fail is which source was picked and how it is labelled)

@@ -224,7 +224,12 @@ def profit_margin_example(example: pd.DataFrame, *, note: str = "", synthetic: b
     ax.step(t, loss, where="post", color=COLORS["loss"], lw=1.1, ls="--", label="Expected loss of mining profit")
     ax.fill_between(t, loss, p, where=p > loss, step="post", color=COLORS["regup"], alpha=0.2, label="Profitable to offer Reg-Up")
     ax.set_ylabel(_t("$/MW per hour"))
-    ax.set_title("Potential profit from Reg-Up even at low prices")
+    if len(example):
+        days = pd.DatetimeIndex(example.index).normalize().unique()
+        ax.set_title(f"Potential profit from Reg-Up even at low prices: {days[0]:%b} {days[0].day} – {days[-1]:%b} "
+                     f"{days[-1].day}, {days[-1].year} ({len(days)} days)")
+    else:
+        ax.set_title("Potential profit from Reg-Up even at low prices")
     ax.set_xlabel("Central time")
     ax.xaxis.set_major_formatter(mdates.DateFormatter("%b %d"))
     ax.legend(loc="upper left")

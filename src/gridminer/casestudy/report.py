@@ -12,6 +12,8 @@ import os
 import tempfile
 from pathlib import Path
 
+import pandas as pd
+
 __all__ = ["render_report", "write_report"]
 
 _CSS = """
@@ -169,7 +171,15 @@ def render_report(results: dict, config: dict, note: str) -> str:
                          "<p>Paper: Reg-Up above $100/MW about 2.3 % of the time (Jan 2019 – Dec 2022).</p>"
                          f"<p>Here: Reg-Up &gt; $100/MW in {_fmt(up100.get('2019-2022'), 3, True)} of 2019–2022 hours, "
                          f"{_fmt(up100.get('2022'), 2, True)} of 2022 hours.</p>" + _share_table(t)))
-    parts.append(_figure(r, "profit_margin_example", "June 28 – July 2, 2022: potential profit from Reg-Up even at low prices.",
+    ex0 = pd.Timestamp(config.get("example_start") or "2022-06-28")
+    ex1 = pd.Timestamp(config.get("example_end") or "2022-07-03")
+    n_ex = (ex1 - ex0).days
+    ex_caption = (f"{ex0:%B} {ex0.day} – {(ex1 - pd.Timedelta(days=1)):%B} {(ex1 - pd.Timedelta(days=1)).day}, {ex0.year} "
+                  f"({n_ex} operating days, Central time): potential profit from Reg-Up even at low prices."
+                  + (" The paper's text calls it a '4-day example' but its figure caption spans June 28 to July 2, "
+                     "2022 (5 days inclusive); the caption's span is used." if (ex0, ex1) == (pd.Timestamp("2022-06-28"),
+                                                                                       pd.Timestamp("2022-07-03")) else ""))
+    parts.append(_figure(r, "profit_margin_example", ex_caption,
                          "<p>Paper: in the afternoons deployment is low enough that offering Reg-Up pays even well below "
                          "$100/MW.</p>"))
     pp = r.get("potential_profit") or {}
