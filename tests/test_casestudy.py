@@ -329,6 +329,17 @@ def test_sweep_equals_in_sample_backtest(demo_hourly, btc, elec):
     assert res.share_regup[0, 0, 0] == pytest.approx(ann["share_regup"].iloc[0], abs=1e-12)
 
 
+def test_sweep_capacity_scales_the_annual_profit_only(demo_hourly):
+    dep = deployment_rates(demo_hourly)
+    one = sweep(demo_hourly, dep, [30000.0], [150.0], [50.0])
+    ten = sweep(demo_hourly, dep, [30000.0], [150.0], [50.0], capacity_mw=10.0)
+    np.testing.assert_array_equal(one.avg_profit_usd_per_mw_h, ten.avg_profit_usd_per_mw_h)  # all-or-nothing rule
+    assert ten.annual_profit_usd()[0, 0, 0] == pytest.approx(10 * 8760 * one.avg_profit_usd_per_mw_h[0, 0, 0], rel=1e-12)
+    assert one.annual_profit_usd(10.0)[0, 0, 0] == ten.annual_profit_usd()[0, 0, 0]
+    with pytest.raises(ValueError, match="capacity_mw"):
+        sweep(demo_hourly, dep, [30000.0], [150.0], [50.0], capacity_mw=0.0)
+
+
 def test_sweep_rejects_missing_inputs(demo_hourly):
     h = demo_hourly.copy()
     h.loc[h.index[:5], "btc_price_usd"] = np.nan

@@ -7,6 +7,8 @@ values are kept in :data:`PAPER` so every output can stand next to them.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pandas as pd
 
@@ -22,6 +24,7 @@ __all__ = [
     "exceedance",
     "hour_vs_month_separation",
     "potential_profit",
+    "potential_profit_definitions",
     "profit_margin_example",
     "share_hours_above",
     "table1",
@@ -348,9 +351,7 @@ def choice_grids(hourly: pd.DataFrame, deployment: DeploymentRates, econ: Econom
     """
     out = {"Historical BTC": choice_grid(expected_worth(hourly, econ, deployment, "in_sample"))}
     for b in btc_scenarios:
-        e = Economics(btc_price_usd=float(b), mwh_per_btc=econ.mwh_per_btc, efficiency_j_per_th=econ.efficiency_j_per_th,
-                      electricity_usd_per_mwh=econ.electricity_usd_per_mwh,
-                      electricity_adder_usd_per_mwh=econ.electricity_adder_usd_per_mwh, convention=econ.convention)
+        e = dataclasses.replace(econ, btc_price_usd=float(b))
         out[f"${b / 1000:,.0f}k/BTC"] = choice_grid(expected_worth(hourly, e, deployment, "in_sample"))
     return out
 
@@ -442,8 +443,3 @@ def capacity_by_hour(hourly: pd.DataFrame, deployment: DeploymentRates) -> tuple
     if deployment.source == "measured" and all(c in hourly and hourly[c].notna().any() for c in cols):
         return hourly.groupby("hour")[cols].mean().reindex(range(24)), True
     return pd.DataFrame({"rate_up": deployment.by_hour_up, "rate_dn": deployment.by_hour_dn}, index=pd.Index(range(24), name="hour")), False
-
-
-def analysis_period(hourly: pd.DataFrame, start: str, end: str) -> pd.DataFrame:
-    """Rows of the analysis span with both regulation prices (alias of ``select_period``)."""
-    return select_period(hourly, start, end)

@@ -424,7 +424,7 @@ def run(cfg: ReproduceConfig, out: str | Path, *, console=None, progress: bool =
                 sw_l = sweep(hourly, dep, b, [cfg.mwh_per_btc], cfg.sweep_electricity_usd_per_mwh)
                 hist = None
                 if "btc_price" not in missing:
-                    hist = sweep(hourly, dep, [np.nan], [cfg.mwh_per_btc], [lam0])
+                    hist = sweep(hourly, dep, [np.nan], [cfg.mwh_per_btc], [lam0], capacity_mw=10.0)
                 results["sweeps"] = {
                     "btc_usd": b.tolist(),
                     "avg_profit_usd_per_mw_h_by_mwh_per_btc": {f"{e:g}": sw_e.avg_profit_usd_per_mw_h[:, i, 0].tolist()
@@ -434,6 +434,8 @@ def run(cfg: ReproduceConfig, out: str | Path, *, console=None, progress: bool =
                     "share_neither_by_mwh_per_btc": {f"{e:g}": sw_e.share_neither[:, i, 0].tolist()
                                                      for i, e in enumerate(cfg.sweep_mwh_per_btc)},
                     "historical_btc_avg_profit_usd_per_mw_h": None if hist is None else float(hist.avg_profit_usd_per_mw_h.ravel()[0]),
+                    # the paper's "$6M/yr for 10 MW": a year of the 10 MW facility (see findings.annual_profit_10mw_usd)
+                    "historical_btc_annual_profit_10mw_usd": None if hist is None else float(hist.annual_profit_usd().ravel()[0]),
                     **({} if hist is None else {f"historical_btc_share_{k}": float(getattr(hist, f"share_{k}").ravel()[0])
                                                 for k in ("regup", "regdn", "neither")}),
                     "hours": sw_e.hours,
@@ -725,14 +727,15 @@ def _findings(results: dict, pot, grids, sw_e, cfg: ReproduceConfig, hourly: pd.
         # the rule clears nothing in "neither" hours, so that reading divides by the share cleared
         cleared = 1.0 - sw.get("historical_btc_share_neither", np.nan)
         regup = sw.get("historical_btc_share_regup", np.nan)
-        per_cleared = v * 8760 * 10 / cleared if cleared > 0 else None
-        per_regup = v * 8760 * 10 / regup if regup > 0 else None
+        fac = sw.get("historical_btc_annual_profit_10mw_usd") or v * 8760 * 10  # SweepResult.annual_profit_usd at 10 MW
+        per_cleared = fac / cleared if cleared > 0 else None
+        per_regup = fac / regup if regup > 0 else None
         out["annual_profit_10mw_usd"] = {
             "holds": None if per_cleared is None else bool(per_cleared > 6e6),
             "paper": "over $6M/yr for an average cleared Reg-Up capacity of 10 MW (holds: read per cleared MW)",
-            "value": v * 8760 * 10,
-            "value_facility_capacity_10mw": v * 8760 * 10,
-            "holds_facility_capacity_10mw": bool(v * 8760 * 10 > 6e6),
+            "value": fac,
+            "value_facility_capacity_10mw": fac,
+            "holds_facility_capacity_10mw": bool(fac > 6e6),
             "value_cleared_capacity_10mw": per_cleared,
             "value_cleared_regup_capacity_10mw": per_regup,
             "share_hours_cleared": cleared,

@@ -91,7 +91,7 @@ def _axes(btc_usd, mwh_per_btc, electricity_usd_per_mwh):
     return b, e, lam
 
 
-def _hourly_inputs(hourly: pd.DataFrame, deployment: DeploymentRates, b: np.ndarray, lam: np.ndarray):
+def _hourly_inputs(hourly: pd.DataFrame, b: np.ndarray, lam: np.ndarray):
     pu = hourly["regup_usd_per_mw"].to_numpy(float)
     pdn = hourly["regdn_usd_per_mw"].to_numpy(float)
     btc_h = hourly["btc_price_usd"].to_numpy(float) if "btc_price_usd" in hourly else np.full(len(hourly), np.nan)
@@ -118,7 +118,7 @@ def cell_worth_sums(hourly, deployment, btc_usd, mwh_per_btc, electricity_usd_pe
         ``year``, ``month``, ``hour``, ``n_hours`` per cell.
     """
     b, e, lam = _axes(btc_usd, mwh_per_btc, electricity_usd_per_mwh)
-    pu, pdn, btc_h, lam_h = _hourly_inputs(hourly, deployment, b, lam)
+    pu, pdn, btc_h, lam_h = _hourly_inputs(hourly, b, lam)
     ids, cells = cell_ids(hourly)
     su, sd = _cell_sums_kernel(
         pu, pdn, np.ascontiguousarray(deployment.realised_up, float), np.ascontiguousarray(deployment.realised_dn, float),
@@ -134,7 +134,7 @@ def cell_worth_sums_numpy(hourly, deployment, btc_usd, mwh_per_btc, electricity_
     Vectorised over hours and a chunk of scenarios at a time (memory ``hours × chunk``).
     """
     b, e, lam = _axes(btc_usd, mwh_per_btc, electricity_usd_per_mwh)
-    pu, pdn, btc_h, lam_h = _hourly_inputs(hourly, deployment, b, lam)
+    pu, pdn, btc_h, lam_h = _hourly_inputs(hourly, b, lam)
     ids, cells = cell_ids(hourly)
     inv_e_h = _energy_hourly(hourly, energy_axis, difficulty, convention)
     bb, ee, ll = (x.ravel() for x in np.meshgrid(b, e, lam, indexing="ij"))
@@ -224,9 +224,13 @@ class SweepResult:
     capacity_mw: float
     energy_axis: str = "mwh_per_btc"
 
-    def annual_profit_usd(self, capacity_mw: float = 1.0) -> np.ndarray:
-        """Average profit scaled to a year of ``capacity_mw`` [$/yr] (8,760 h)."""
-        return self.avg_profit_usd_per_mw_h * 8760.0 * capacity_mw
+    def annual_profit_usd(self, capacity_mw: float | None = None) -> np.ndarray:
+        """Average profit scaled to a year (8,760 h) of ``capacity_mw`` [$/yr].
+
+        ``None`` = the facility capacity the sweep was run for (:attr:`capacity_mw`).
+        """
+        cap = self.capacity_mw if capacity_mw is None else float(as_float_array("capacity_mw", capacity_mw, nonnegative=True))
+        return self.avg_profit_usd_per_mw_h * 8760.0 * cap
 
 
 def sweep(
@@ -258,7 +262,8 @@ def sweep(
     electricity_usd_per_mwh : array_like
         Electricity prices [$/MWh]; NaN = historical DAM price.
     capacity_mw : float
-        C [MW]; profits are reported per MW.
+        Facility capacity C [MW]: the default scale of :meth:`SweepResult.annual_profit_usd`.
+        The rule offers all of C or nothing, so the per-MW results do not depend on it.
     engine : {"numba", "numpy"}
         Kernel for the hours × scenarios part.
     energy_axis : {"mwh_per_btc", "efficiency_j_per_th"}
@@ -275,6 +280,7 @@ def sweep(
     SweepResult
     """
     check_choice("engine", engine, ("numba", "numpy"))
+    capacity_mw = float(as_float_array("capacity_mw", capacity_mw, positive=True))
     b, e, lam = _axes(btc_usd, mwh_per_btc, electricity_usd_per_mwh)
     fn = cell_worth_sums if engine == "numba" else cell_worth_sums_numpy
     su, sd, cells = fn(hourly, deployment, b, e, lam, energy_axis=energy_axis, difficulty=difficulty, convention=convention)
