@@ -419,6 +419,7 @@ def test_sweep_over_machine_efficiency_uses_difficulty_and_subsidy(demo_hourly):
     su2, sd2, _ = cell_worth_sums_numpy(demo_hourly, dep, [np.nan], [25.0], [np.nan], energy_axis="efficiency_j_per_th",
                                         difficulty=30e12, convention="paper")
     np.testing.assert_allclose(su, su2, rtol=1e-11, atol=1e-7)
+    np.testing.assert_allclose(sd, sd2, rtol=1e-11, atol=1e-7)
     with pytest.raises(ValueError, match="energy_axis"):
         sweep(demo_hourly, dep, [40000.0], [21.5], [50.0], energy_axis="joules")
 

@@ -14,7 +14,7 @@ import pandas as pd
 
 from gridminer import mining, participation
 from gridminer.casestudy.deployment import DeploymentRates
-from gridminer.casestudy.market import PRODUCTS, select_period
+from gridminer.casestudy.market import PRODUCTS
 from gridminer.casestudy.worth import Economics, choice_grid, expected_worth
 
 __all__ = [

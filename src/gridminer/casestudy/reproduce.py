@@ -23,6 +23,7 @@ and span, and the report says so; the rest still renders.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -663,7 +664,7 @@ def _findings(results: dict, pot, grids, sw_e, cfg: ReproduceConfig, hourly: pd.
         if len(fixed) >= 2:
             neither = [shares[k]["neither"] for k in fixed]
             out["more_neither_as_btc_rises"] = {
-                "holds": bool(all(x <= y for x, y in zip(neither, neither[1:]))),
+                "holds": bool(all(x <= y for x, y in itertools.pairwise(neither))),
                 "paper": "a clear correlation between higher BTC prices and choosing not to participate",
                 "share_neither": {k: shares[k]["neither"] for k in shares},
             }
@@ -712,7 +713,7 @@ def _findings(results: dict, pot, grids, sw_e, cfg: ReproduceConfig, hourly: pd.
                 # "stress" = months whose mean Reg-Up price is in the top quartile of the span
                 per = pd.PeriodIndex.from_fields(year=hourly["year"].to_numpy(), month=hourly["month"].to_numpy(), freq="M")
                 monthly = hourly["regup_usd_per_mw"].groupby(per).mean()
-                stress = set(str(m) for m in monthly.index[monthly >= monthly.quantile(0.75)])
+                stress = {str(m) for m in monthly.index[monthly >= monthly.quantile(0.75)]}
                 cells_up = [(str(m), int((row.to_numpy() == 1).sum())) for m, row in g.iterrows()]
                 n_up = sum(n for _, n in cells_up)
                 in_stress = sum(n for m, n in cells_up if m in stress)

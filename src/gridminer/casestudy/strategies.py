@@ -78,7 +78,7 @@ def settle(c_up_mw, c_dn_mw, w_up_real, w_dn_real) -> np.ndarray:
 
 
 def _candidates(step: float) -> np.ndarray:
-    n = int(round(1.0 / step))
+    n = round(1.0 / step)
     if n < 1 or abs(n * step - 1.0) > 1e-9:
         raise ValueError(f"cvar_step: must divide 1 evenly (e.g. 0.1, 0.25), got {step}")
     a, b = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
