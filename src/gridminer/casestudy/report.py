@@ -101,12 +101,13 @@ def render_report(results: dict, config: dict, note: str) -> str:
     parts.append(f"<li>Deployment: {_e(a.get('deployment'))}</li>")
     parts.append(f"<li>Analysis span (Central-time operating days): {_e(a.get('analysis_span'))}; backtest capacity "
                  f"{_fmt(a.get('capacity_mw'), 1)} MW (results per MW).</li>")
+    known = "last BTC close and difficulty known (UTC day d − 2), measured deployment only of days up to d − 2"
     parts.append("<li>Information sets: <em>in-sample</em> = each (year, month, hour) cell's own data (the paper's analysis, "
                  "not achievable ex ante); <em>out-of-sample</em> = only what is known at the day-ahead offer deadline "
                  + (f"(same month-hour one year earlier for the month-hour rule; trailing {config.get('window_days')} days "
-                    "of the same hour for the risk-aware rule; last known BTC close).</li>"
+                    f"of the same hour for the risk-aware rule; {known}).</li>"
                     if config.get("oos_method") == "same_month_previous_year" else
-                    f"(trailing {config.get('window_days')} days of the same hour, last known BTC close).</li>"))
+                    f"(trailing {config.get('window_days')} days of the same hour, {known}).</li>"))
     parts.append("<li>Public-record gaps: ERCOT AS procured quantities and regulation deployments are not in the public "
                  "data used here; cells and figures needing them say so and use the stated deployment assumption.</li>")
     parts.append("</ul>")
