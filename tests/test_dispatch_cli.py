@@ -133,3 +133,21 @@ def test_cli_outputs_are_atomic_and_strict_json(tmp_path, fleet_csv, monkeypatch
     assert res.exit_code != 0 and isinstance(res.exception, OSError)
     after = {p.name: p.read_bytes() for p in out.iterdir()}
     assert after == before  # old outputs intact, no half-written or temporary file left
+
+
+def test_figure_window_starts_at_the_busiest_hour():
+    import numpy as np
+    import pandas as pd
+
+    from gridminer.cli.dispatch import plot_window
+
+    idx = pd.date_range("2024-01-01", periods=3 * 900, freq="4s", tz="UTC")
+    f = pd.Series(60.0, index=idx)
+    f.iloc[900 + 100:900 + 200] = 60.08      # hour 2 leaves a ±0.036 Hz deadband
+    f.iloc[2 * 900 + 10:2 * 900 + 20] = 59.95  # hour 3 only briefly
+    w = plot_window(f, 59.964, 60.036, 1.0, 4.0)
+    assert w.index[0] == pd.Timestamp("2024-01-01 01:00", tz="UTC") and len(w) == 900
+    # no excursion at all: from the start; a window longer than the tail is clipped to fit
+    assert plot_window(pd.Series(60.0, index=idx), 59.964, 60.036, 1.0, 4.0).index[0] == idx[0]
+    assert len(plot_window(f, 59.964, 60.036, 2.5, 4.0)) == 2250
+    assert np.isfinite(w.to_numpy()).all()

@@ -39,7 +39,7 @@ def dispatch(
     out: Path = typer.Option(None, "--out", help="Output folder: dispatch.parquet, metrics.json, dispatch_comparison.png, dispatch_config.toml."),
     parquet: bool = typer.Option(True, "--parquet/--no-parquet", help="Write the long-form dispatch.parquet (steps x facilities rows)."),
     compare: bool = typer.Option(True, "--compare/--no-compare", help="Also run the other rule and report its totals."),
-    plot_hours: float = typer.Option(1.0, "--plot-hours", help="Hours shown in the comparison figure (from the start)."),
+    plot_hours: float = typer.Option(1.0, "--plot-hours", help="Hours shown in the comparison figure (from the clock hour with the largest excursion outside the deadband)."),
     as_json: bool = typer.Option(False, "--json", help="Print the metrics as JSON on stdout."),
 ) -> None:
     """Dispatch regulation over a fleet every 4 s (integral droop, equitable or sparse allocation)."""
@@ -193,6 +193,26 @@ def _write_json(path: Path, obj) -> Path:
     return write_json(path, json_ready(obj), allow_nan=False)
 
 
+def plot_window(trace, f_lo: float, f_hi: float, hours: float, step_s: float):
+    """The part of ``trace`` the comparison figure shows: ``hours`` long, starting at the clock
+    hour (an episode start) with the largest frequency excursion outside [f_lo, f_hi] [Hz·step].
+
+    Showing the first hour instead made the figure blank whenever that hour stayed inside the
+    deadband. With no excursion at all the window starts at the beginning of the trace.
+    """
+    import numpy as np
+
+    k = max(1, min(trace.size, round(hours * 3600 / step_s)))
+    excursion = np.maximum(trace - f_hi, 0.0) + np.maximum(f_lo - trace, 0.0)
+    per_hour = excursion.groupby(trace.index.floor("h")).sum()
+    if per_hour.max() > 0:
+        start = trace.index.searchsorted(per_hour.idxmax())
+        start = min(start, trace.size - k)
+    else:
+        start = 0
+    return trace.iloc[start:start + k]
+
+
 def _figure(path: Path, trace, fleet, beta, f_lo, f_hi, plot_hours, synthetic, methods, dsp) -> Path:
     import matplotlib
 
@@ -200,8 +220,7 @@ def _figure(path: Path, trace, fleet, beta, f_lo, f_hi, plot_hours, synthetic, m
     import matplotlib.pyplot as plt
     import numpy as np
 
-    k = max(1, min(trace.size, round(plot_hours * 3600 / dsp.STEP_S)))
-    window = trace.iloc[:k]
+    window = plot_window(trace, f_lo, f_hi, plot_hours, dsp.STEP_S)
     t_h = (window.index - window.index[0]).total_seconds() / 3600.0
     order = np.argsort(-(fleet.c_up_mw + fleet.c_dn_mw), kind="stable")[:_PLOT_FACILITIES]
     fig, axes = plt.subplots(1 + len(methods), 1, figsize=(10, 2.6 * (1 + len(methods))), sharex=True)
@@ -212,7 +231,8 @@ def _figure(path: Path, trace, fleet, beta, f_lo, f_hi, plot_hours, synthetic, m
     ax.axhline(0.5 * (f_lo + f_hi), color="0.5", lw=0.5)
     ax.set_ylabel("frequency [Hz]")
     label = "SYNTHETIC frequency (Ornstein-Uhlenbeck)" if synthetic else "measured frequency"
-    ax.set_title(f"{label}; beta = {beta:.4g} MW/Hz per step; start {window.index[0]:%Y-%m-%d %H:%M} UTC")
+    ax.set_title(f"{label}; beta = {beta:.4g} MW/Hz per step; busiest window from "
+                 f"{window.index[0]:%Y-%m-%d %H:%M} UTC", fontsize=10)
     for ax, name in zip(axes[1:], methods):
         r = dsp.simulate(window, fleet, name, beta, f_lo, f_hi, keep_paths=True, synthetic=synthetic)
         for i in order:
@@ -226,7 +246,7 @@ def _figure(path: Path, trace, fleet, beta, f_lo, f_hi, plot_hours, synthetic, m
         ax.axhline(0, color="0.5", lw=0.5)
     axes[1].legend(fontsize=7, ncol=4, loc="upper right",
                    title=None if len(fleet) <= _PLOT_FACILITIES else f"largest {_PLOT_FACILITIES} of {len(fleet)}")
-    axes[-1].set_xlabel("hours from start")
+    axes[-1].set_xlabel(f"hours from {window.index[0]:%Y-%m-%d %H:%M} UTC")
     fig.tight_layout()
     from gridminer.data.outputs import save_figure
 
