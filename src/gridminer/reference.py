@@ -9,6 +9,9 @@ path.
 
 from __future__ import annotations
 
+import os
+import sys
+
 import numpy as np
 
 __all__ = ["solve_lp", "participation_lp", "dispatch_step_lp"]
@@ -25,7 +28,17 @@ def _highs():
     import highspy
 
     if _HIGHS is None:
-        _HIGHS = highspy.Highs()
+        # HiGHS prints a licence banner on the process's stdout (file descriptor 1) when the
+        # first instance is built, before any option can be set: keep it out of JSON output.
+        sys.stdout.flush()
+        saved, devnull = os.dup(1), os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(devnull, 1)
+            _HIGHS = highspy.Highs()
+        finally:
+            os.dup2(saved, 1)
+            os.close(saved)
+            os.close(devnull)
         _HIGHS.setOptionValue("output_flag", False)
     _HIGHS.clearModel()
     return _HIGHS
