@@ -197,6 +197,46 @@ def test_worker_process_killed_in_the_local_pool(tmp_path):
     assert sorted(df["i"]) == list(range(12)) and sorted(df["y"]) == [10 * i for i in range(12)]
 
 
+@pytest.mark.parametrize("method", ["fork", "spawn"])
+def test_local_pool_results_equal_serial_for_each_start_method(tmp_path, monkeypatch, method):
+    monkeypatch.setenv("GRIDMINER_MP_START", method)
+    tasks = [Task(seeded, {"n": n}) for n in range(1, 13)]
+    run_study(tasks, tmp_path / "serial", study="seeded", context=0.5, scheduler="serial", progress=False)
+    r = run_study(tasks, tmp_path / "procs", study="seeded", context=0.5, workers=2, chunk_size=2, progress=False)
+    assert (r.executor, r.computed, r.missing) == ("processes", 12, 0)
+    pd.testing.assert_frame_equal(_frame(tmp_path / "serial", "seeded"), _frame(tmp_path / "procs", "seeded"))
+
+
+def test_start_method_forks_only_when_safe(monkeypatch):
+    import threading
+
+    from gridminer.studies.executors import start_method
+
+    monkeypatch.setenv("GRIDMINER_MP_START", "threads")
+    with pytest.raises(ValueError, match="GRIDMINER_MP_START: expected fork, spawn or forkserver, got 'threads'"):
+        start_method()
+    monkeypatch.setenv("GRIDMINER_MP_START", "spawn")
+    assert start_method() == "spawn"
+    monkeypatch.delenv("GRIDMINER_MP_START")
+    if threading.active_count() == 1 and sys.platform.startswith("linux"):
+        import numba
+
+        try:
+            numba.threading_layer()
+            parallel_ran = True
+        except ValueError:
+            parallel_ran = False
+        assert start_method() == ("spawn" if parallel_ran else "fork")
+    stop = threading.Event()
+    t = threading.Thread(target=stop.wait)
+    t.start()
+    try:  # another thread is running: its locks would stay locked in a forked child
+        assert start_method() == "spawn"
+    finally:
+        stop.set()
+        t.join()
+
+
 # ------------------------------------------------------------------------------------- Dask
 def test_dask_cluster_gives_the_serial_results(tmp_path, dask_client):
     tasks = [Task(seeded, {"n": n}) for n in range(1, 31)]

@@ -14,7 +14,8 @@ Where tasks run
   may use); one worker runs in-process. The default is :class:`concurrent.futures.
   ProcessPoolExecutor`, not a ``distributed.LocalCluster``: on this 2-core machine a
   LocalCluster took 3-17 s to start (scheduler, nanny and worker processes, TCP) against
-  about a second for a process pool (spawned workers), which is most of a small study's run time; it needs no
+  about a second for a process pool, which is most of a small study's run time (how local workers
+  start: :mod:`gridminer.studies.executors`); it needs no
   optional dependency, opens no port, and gives the same results (tests check it). A worker
   process that dies (killed, out of memory) breaks the pool; the runner starts a new one and
   resubmits what had not finished (counted as *retried*).
@@ -57,9 +58,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import multiprocessing
 import os
-import pickle
 import time
 import traceback
 from collections.abc import Callable
@@ -273,34 +272,6 @@ def _dask():
     return distributed
 
 
-def _connect(scheduler: str, workers: int):
-    """(client, cluster-or-None) for ``"local"`` or an address / scheduler file."""
-    distributed = _dask()
-    if scheduler == "local":
-        import logging
-
-        cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                           dashboard_address=":0", silence_logs=logging.ERROR)
-        return distributed.Client(cluster), cluster
-    if scheduler.endswith(".json"):
-        if not Path(scheduler).exists():
-            raise ValueError(f"--scheduler: scheduler file {scheduler} does not exist")
-        return distributed.Client(scheduler_file=scheduler, timeout="30s"), None
-    try:
-        return distributed.Client(scheduler, timeout="30s"), None
-    except (OSError, TimeoutError) as exc:
-        raise ValueError(f"--scheduler: cannot connect to the Dask scheduler at {scheduler!r} ({exc})") from exc
-
-
-def _suspicious(keys, dask_scheduler=None):  # runs on the scheduler
-    """How often each task was on a worker that died (the scheduler then reran it)."""
-    out = {}
-    for k in keys:
-        ts = dask_scheduler.tasks.get(k)
-        out[k] = 0 if ts is None else int(ts.suspicious)
-    return out
-
-
 # ----------------------------------------------------------------------------------------
 # the study loop
 # ----------------------------------------------------------------------------------------
@@ -362,7 +333,8 @@ class _Progress:
             )
 
             self._p = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                               TimeElapsedColumn(), console=Console(stderr=True), transient=False)
+                               TimeElapsedColumn(), console=Console(stderr=True), transient=False,
+                               auto_refresh=False)  # no refresh thread: local workers may then be forked
             self._p.start()
             self._t = self._p.add_task(self._text(study), total=total)
         self.study = study
@@ -375,6 +347,7 @@ class _Progress:
     def advance(self, n):
         if self._p is not None:
             self._p.update(self._t, advance=n, description=self._text())
+            self._p.refresh()
 
     def note(self, text):
         if self._p is not None:
@@ -504,9 +477,13 @@ def run_study(tasks, out, *, study: str, config: dict | None = None, context=Non
                     for fn, items in chunks:
                         sink.accept(_run_chunk(fn, items, context))
                 elif executor == "processes":
-                    _run_processes(chunks, context, n_workers, retries, sink)
+                    from gridminer.studies.executors import run_processes
+
+                    run_processes(chunks, context, n_workers, retries, sink)
                 else:
-                    _run_dask(chunks, context, client, sched, n_workers, retries, sink)
+                    from gridminer.studies.executors import run_dask
+
+                    run_dask(chunks, context, client, sched, n_workers, retries, sink)
             finally:
                 bar.stop()
         final = store.done_keys()
@@ -515,139 +492,3 @@ def run_study(tasks, out, *, study: str, config: dict | None = None, context=Non
         return report
     finally:
         lock.release()
-
-
-def _run_processes(chunks, context, n_workers, retries, sink):
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-    from concurrent.futures.process import BrokenProcessPool
-
-    attempts = {i: 1 for i in range(len(chunks))}
-    pending = list(range(len(chunks)))
-    window = 4 * n_workers
-    while pending:
-        # spawn, not fork: a parent that already ran an OpenMP-threaded numba kernel (the case-study
-        # sweep) aborts forked children ("fork() called from a process already using GNU OpenMP")
-        pool = ProcessPoolExecutor(max_workers=n_workers, initializer=_set_context, initargs=(context,),
-                                   mp_context=multiprocessing.get_context("spawn"))
-        broken = False
-        running: dict = {}
-        try:
-            while pending or running:
-                while pending and len(running) < window and not broken:
-                    i = pending.pop(0)
-                    fn, items = chunks[i]
-                    running[pool.submit(_run_chunk, fn, items, None, True)] = i
-                if not running:
-                    break
-                finished, _ = wait(list(running), return_when=FIRST_COMPLETED)
-                for fut in finished:
-                    i = running.pop(fut)
-                    try:
-                        result = fut.result()
-                    except BrokenProcessPool:
-                        broken = True
-                        _requeue(i, chunks, attempts, retries, pending, sink, "a worker process died")
-                        continue
-                    except (pickle.PicklingError, AttributeError, TypeError, ImportError) as exc:  # not picklable
-                        raise ValueError(f"tasks could not be sent to the worker processes ({type(exc).__name__}: "
-                                         f"{exc}); task functions and the context must be picklable (functions "
-                                         "defined at module level), or use --scheduler serial") from exc
-                    sink.accept(result, attempts[i])
-                if broken:  # every other running chunk of this pool is lost as well
-                    for fut, i in list(running.items()):
-                        try:
-                            sink.accept(fut.result(), attempts[i])
-                        except BrokenProcessPool:
-                            _requeue(i, chunks, attempts, retries, pending, sink, "a worker process died")
-                    running.clear()
-                    break
-        except BaseException:
-            _stop_pool(pool)
-            raise
-        if broken:
-            _stop_pool(pool)
-        else:
-            pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _stop_pool(pool) -> None:
-    """Shut a pool down without waiting, and end its workers: a worker left running would keep
-    the interpreter from exiting (concurrent.futures joins its threads at exit)."""
-    procs = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for proc in procs:
-        if proc.is_alive():
-            proc.terminate()
-    for proc in procs:
-        proc.join(timeout=5)
-
-
-def _requeue(i, chunks, attempts, retries, pending, sink, reason):
-    items = chunks[i][1]
-    if attempts[i] > retries:
-        sink.lost(items, f"{reason} ({attempts[i]} attempts)")
-        return
-    attempts[i] += 1
-    sink.report.retried += len(items)
-    sink.progress.advance(0)
-    pending.append(i)
-
-
-def _run_dask(chunks, context, client, sched, n_workers, retries, sink):
-    distributed = _dask()
-    own = None
-    if client is None:
-        client, own = _connect(sched, n_workers)
-    try:
-        ctx = client.scatter(context, broadcast=True, hash=False) if context is not None else None
-        attempts = {i: 1 for i in range(len(chunks))}
-        future_of = {}
-
-        def submit(i):
-            fn, items = chunks[i]
-            f = client.submit(_run_chunk, fn, items, ctx, False, pure=False)
-            future_of[f.key] = i
-            return f
-
-        ac = distributed.as_completed([submit(i) for i in range(len(chunks))])
-        unchecked: list = []  # finished futures whose rerun count is not asked yet (one query a second)
-        last = time.perf_counter()
-
-        def check(force=False):
-            nonlocal last
-            if not unchecked or (not force and time.perf_counter() - last < 1.0):
-                return
-            try:  # the scheduler reran a chunk elsewhere after its worker died: count it as retried
-                counts = client.run_on_scheduler(_suspicious, [f.key for f, _ in unchecked])
-                for f, i in unchecked:
-                    if counts.get(f.key):
-                        sink.report.retried += len(chunks[i][1])
-            except Exception:  # noqa: BLE001 - counting only
-                pass
-            for f, _ in unchecked:
-                f.release()
-            unchecked.clear()
-            last = time.perf_counter()
-
-        for fut in ac:
-            i = future_of.pop(fut.key)
-            try:
-                res = fut.result()
-            except Exception as exc:  # noqa: BLE001 - KilledWorker, lost connection: resubmit
-                name = type(exc).__name__
-                items = chunks[i][1]
-                if attempts[i] > retries:
-                    sink.lost(items, f"{name}: {exc} ({attempts[i]} attempts)")
-                else:
-                    attempts[i] += 1
-                    sink.report.retried += len(items)
-                    ac.add(submit(i))
-                continue
-            sink.accept(res, attempts[i])
-            unchecked.append((fut, i))
-            check()
-        check(force=True)
-    finally:
-        if own is not None:
-            client.close()
-            own.close()
