@@ -15,6 +15,8 @@ from gridminer.site.ensemble import (
     ensemble,
     ensemble_batch,
     run_scenario,
+    scenario_draw,
+    scenario_params,
 )
 from gridminer.site.schema import SiteConfig, resolve_machines
 
@@ -105,14 +107,7 @@ def test_ensemble_batch_equals_engine_per_scenario():
     n_days = int((h["local_date"].max() - h["local_date"].min()).days) + 1
     draws = draw_scenarios(4, n_days, seed=5)
     totals = ensemble_batch(prep, draws)
-    days = h["local_date"].to_numpy("datetime64[D]")
-    di = ((days - days.min()) / np.timedelta64(1, "D")).astype(np.int64)
-    rows = []
-    for s in range(4):
-        f = draws["btc_factor_daily"][s]
-        rows.append({"btc_factor": f[di], "btc_factor_known": np.where(di >= 2, f[np.maximum(di - 2, 0)], np.nan),
-                     "fee_share": float(draws["fee_share"][s]),
-                     "deployment": {"REGUP": float(draws["eps_up"][s]), "REGDN": float(draws["eps_dn"][s])}})
+    rows = [scenario_params(h, scenario_draw(s, n_days, seed=5)) for s in range(4)]
     eng = ensemble(cfg, h, rows)
     np.testing.assert_allclose(totals, eng["total_usd"].to_numpy(), rtol=1e-11)
     assert run_scenario(cfg, h, {})["total_usd"] == pytest.approx(float(backtest(cfg, h, ["month_hour_out_of_sample"]).total_usd(
@@ -132,3 +127,38 @@ def test_price_impact_never_pays_more_than_price_taking():
     assert b < a and texts and "elasticity" in texts[0]
     with pytest.raises(ValueError, match="--price-impact"):
         price_impact_function("curves")
+
+
+def test_site_ensemble_tasks_serial_equal_parallel_and_the_batch_kernel(tmp_path):
+    from gridminer.studies import StudyStore, run_study
+    from gridminer.studies import ensembles as E
+
+    cfg = _cfg()
+    h = _hourly(cfg, days=60)
+    ctx = E.SiteEnsembleContext(cfg, h)
+    tasks = E.site_ensemble_tasks(6, seed=11, data_id="test")
+    r1 = run_study(tasks, tmp_path / "a", study=E.SITE_STUDY, context=ctx, scheduler="serial", progress=False)
+    r2 = run_study(tasks, tmp_path / "b", study=E.SITE_STUDY, context=ctx, workers=2, chunk_size=1, progress=False)
+    assert (r1.computed, r2.computed, r2.missing) == (6, 6, 0)
+    assert run_study(tasks, tmp_path / "b", study=E.SITE_STUDY, context=ctx, workers=2, progress=False).computed == 0
+
+    def read(d):
+        st = StudyStore(d)
+        st.open(E.SITE_STUDY)
+        return st.read().sort_values("scenario").reset_index(drop=True).drop(columns=["task_key"])
+
+    a, b = read(tmp_path / "a"), read(tmp_path / "b")
+    pd.testing.assert_frame_equal(a, b)
+    # scenario i is the same drawn alone (one task) or with the others (the batch kernel)
+    draws = draw_scenarios(6, ctx.n_days, seed=11)
+    np.testing.assert_allclose(a["total_usd"].to_numpy(), ensemble_batch(prepare(cfg, h), draws), rtol=1e-11)
+    np.testing.assert_allclose(a["eps_up"].to_numpy(), draws["eps_up"], rtol=0)
+    assert a["total_usd"].nunique() == 6 and (a["fee_share"].between(0.0, 0.1)).all()
+    q = E.site_quantiles(a)
+    row = q.set_index("metric").loc["total_usd"]
+    assert row["q50"] == pytest.approx(a["total_usd"].median()) and row["scenarios"] == 6
+    assert row["share_below_zero"] == pytest.approx((a["total_usd"] < 0).mean())
+    with pytest.raises(ValueError, match=r"--fee-share: expected 0 <= low <= high <= 0.99, got 0.2, 0.1"):
+        E.site_ensemble_tasks(3, fee_share=(0.2, 0.1))
+    with pytest.raises(ValueError, match="--scenarios: expected a positive integer, got 0"):
+        E.site_ensemble_tasks(0)

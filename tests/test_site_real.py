@@ -216,6 +216,32 @@ def test_sample_site_runs_backtest_and_offer(real_store, tmp_path):
     assert len(js["hours"]) == 24 and js["date"] == "2025-04-10"
 
 
+def test_sample_site_ensemble_on_the_store_resumes_and_matches_the_engine(real_store, tmp_path):
+    import json
+
+    from gridminer.site import load_site
+    from gridminer.site.ensemble import run_scenario, scenario_draw, scenario_params
+    from gridminer.site.run import study_table
+
+    args = ["site", "ensemble", EX, "--start", "2024-03-01", "--end", "2024-06-01", "--store", str(real_store),
+            "--scenarios", "3", "--seed", "4", "--workers", "1", "--out", str(tmp_path / "ens"), "--json"]
+    r = CliRunner().invoke(app, args)
+    assert r.exit_code == 0, r.output
+    js = json.loads(r.stdout[r.stdout.index("{"):])
+    assert js["runs"][0]["computed"] == 3 and js["span"]["used"] == ["2024-03-01", "2024-05-31"]
+    rows = pd.read_csv(tmp_path / "ens" / "site_ensemble.csv")
+    # scenario 2 through the engine by hand: the same total (the April 2024 halving is inside the span)
+    cfg = load_site(EX)
+    h, _ = study_table(cfg, "2024-03-01", "2024-06-01", store=real_store)
+    n_days = int((h["local_date"].max() - h["local_date"].min()).days) + 1
+    want = run_scenario(cfg, h, scenario_params(h, scenario_draw(2, n_days, seed=4)))["total_usd"]
+    assert rows.set_index("scenario").loc[2, "total_usd"] == pytest.approx(want, rel=1e-9)
+    r2 = CliRunner().invoke(app, args)
+    assert r2.exit_code == 0 and json.loads(r2.stdout[r2.stdout.index("{"):])["runs"][0]["computed"] == 0
+    bad = CliRunner().invoke(app, [*args[:-1], "--deployment-up", "0.1,0.2"])
+    assert bad.exit_code == 2 and "--deployment-up: expected -1 <= low <= high <= 0, got 0.1, 0.2" in bad.output
+
+
 BAD = {
     "unknown_machine": ('[[machines]]\nname = "Antminer S19 XPP"\nmw = 5\n', "machines[0].name", "Antminer S19 XP"),
     "negative_mw": ('[[machines]]\nname = "Antminer S19 XP"\nmw = -5\n', "machines.0.mw", ">= 0"),

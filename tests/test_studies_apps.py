@@ -73,8 +73,6 @@ def test_sweep_ensemble_blocks_reassemble_to_the_single_sweep(tmp_path):
     assert got.hours == ref.hours
     with pytest.raises(ValueError, match="1 of 1 scenarios have no result yet"):
         E.assemble_sweep(_read(tmp_path, E.SWEEP_STUDY), [1.0], [150.0], [30.0])
-    with pytest.raises(NotImplementedError, match="gridminer.site"):
-        E.site_ensemble_tasks()
 
 
 # ------------------------------------------------------------------------- contingency screen

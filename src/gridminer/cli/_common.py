@@ -244,3 +244,45 @@ def check_out_dir(path, option: str = "--out") -> None:
         why = _ERRNO_HINTS.get(exc.errno) or exc.strerror or str(exc)
         where = p if probe == p else f"{p} (in {probe})"
         raise ValueError(f"{option}: {where}: not writable ({why})") from exc
+
+
+# ------------------------------------------------------------------ options of every study command
+SCHEDULER = typer.Option(None, "--scheduler", help=(
+    "Where tasks run: unset = local processes; 'serial'; 'local' (Dask LocalCluster); or a Dask scheduler address "
+    "(tcp://host:8786) or scheduler file (.json). Default $GRIDMINER_SCHEDULER."))
+WORKERS = typer.Option(None, "--workers", help="Local worker processes (default: all cores).")
+CHUNK_SIZE = typer.Option(None, "--chunk-size", help="Tasks per submission (default: automatic).")
+NO_PROGRESS = typer.Option(False, "--quiet", help="No progress bar.")
+
+
+def parse_floats(name: str, text: str) -> list[float]:
+    """Comma-separated numbers of option ``name`` (ValueError naming it otherwise)."""
+    try:
+        vals = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError as exc:
+        raise ValueError(f"{name}: expected comma-separated numbers, got {text!r}") from exc
+    if not vals:
+        raise ValueError(f"{name}: expected at least one number")
+    return vals
+
+
+def study_run_kwargs(scheduler, workers, chunk_size, quiet) -> dict:
+    """Keyword arguments of :func:`gridminer.studies.run_study` from the shared study options."""
+    return {"scheduler": scheduler, "workers": workers, "chunk_size": chunk_size, "progress": not quiet}
+
+
+def finish_study(reports, as_json: bool, payload: dict) -> None:
+    """Print each study run's counts (and ``payload`` as JSON with ``--json``); exit 1 when a task
+    failed or is missing."""
+    failed = [f for r in reports for f in r.failures]
+    missing = sum(r.missing for r in reports)
+    payload = {**payload, "runs": [r.to_dict() for r in reports]}
+    if as_json:
+        print_json(payload)
+    for r in reports:
+        console.print(f"{r.study}: {r.tasks} tasks, {r.already_done} already done, {r.computed} computed, "
+                      f"{r.failed} failed, {r.retried} retried, {r.missing} missing "
+                      f"({r.executor}, {r.workers} worker(s), {r.seconds:.1f} s)", highlight=False)
+    if failed or missing:
+        console.print(f"[yellow]{missing} task(s) not done; run the same command again to retry them[/]")
+        raise typer.Exit(code=1)

@@ -6,7 +6,18 @@ from pathlib import Path
 
 import typer
 
-from gridminer.cli._common import console, print_json, user_errors, with_verbosity
+from gridminer.cli._common import (
+    CHUNK_SIZE,
+    NO_PROGRESS,
+    SCHEDULER,
+    WORKERS,
+    console,
+    finish_study,
+    print_json,
+    study_run_kwargs,
+    user_errors,
+    with_verbosity,
+)
 
 app = typer.Typer(help="A mining site in ERCOT: backtest every strategy, or write tomorrow's offer.", no_args_is_help=True)
 
@@ -105,3 +116,86 @@ def offer_cmd(
     for _, r in table.iterrows():
         t.add_row(r["interval_start_central"], *[f"{r[c]:,.2f}" for c in cols[1:]])
     console.print(t)
+
+
+@app.command("ensemble")
+@with_verbosity
+def ensemble_cmd(
+    site: Path = typer.Argument(..., help="site.toml"),
+    start: str = typer.Option(..., "--start", help="First operating day (Central time), YYYY-MM-DD."),
+    end: str = typer.Option(..., "--end", help="End operating day, exclusive."),
+    out: Path = typer.Option(..., "--out", help="Study directory (results, manifest, site_ensemble.csv, quantiles.csv)."),
+    scenarios: int = typer.Option(100, "--scenarios", help="Number of seeded scenarios."),
+    seed: int = typer.Option(2023, "--seed", help="Ensemble seed (scenario i draws from default_rng([seed, i]))."),
+    strategy: str = typer.Option("month_hour_out_of_sample", "--strategy", help="Strategy settled in every scenario."),
+    btc_vol_per_day: float = typer.Option(0.035, "--btc-vol-per-day", help="Daily volatility of the log BTC price factor [-]."),
+    fee_share: str = typer.Option("0,0.1", "--fee-share", help="Uniform range of the fee share [-]: low,high."),
+    deployment_up: str = typer.Option("-0.3,-0.05", "--deployment-up", help="Uniform range of the Reg-Up deployment rate [-]."),
+    deployment_dn: str = typer.Option("0.1,0.4", "--deployment-dn", help="Uniform range of the Reg-Down deployment rate [-]."),
+    store: Path = typer.Option(None, "--store", help="Store folder."),
+    scheduler: str = SCHEDULER,
+    workers: int = WORKERS,
+    chunk_size: int = CHUNK_SIZE,
+    quiet: bool = NO_PROGRESS,
+    as_json: bool = typer.Option(False, "--json", help="Print the quantile table as JSON on stdout."),
+) -> None:
+    """Scenario ensemble of the site backtest (BTC price paths, fee share, deployment draws), one task per scenario."""
+    import hashlib
+
+    from gridminer.cli._common import check_out_dir, parse_floats
+    from gridminer.data.outputs import json_ready, write_csv
+    from gridminer.site import load_site
+    from gridminer.site.engine import STRATEGIES
+    from gridminer.site.run import assumptions, study_table
+    from gridminer.studies import ensembles as E
+    from gridminer.studies.runner import canonical_json, run_study
+
+    q = None
+    with user_errors():
+        check_out_dir(out)
+        cfg = load_site(site)
+        if strategy not in STRATEGIES:
+            raise ValueError(f"--strategy: expected one of {', '.join(STRATEGIES)}, got {strategy!r}")
+        hourly, span = study_table(cfg, start, end, store=store)
+        site_id = hashlib.sha256(canonical_json(cfg.model_dump(mode="json")).encode()).hexdigest()[:12]
+        data_id = f"{cfg.name}:{site_id}:{span['used'][0]}..{span['used'][1]}:{len(hourly)}h:{strategy}"
+        tasks = E.site_ensemble_tasks(scenarios, seed=seed, data_id=data_id, btc_vol_per_day=btc_vol_per_day,
+                                      fee_share=parse_floats("--fee-share", fee_share),
+                                      deployment_up=parse_floats("--deployment-up", deployment_up),
+                                      deployment_dn=parse_floats("--deployment-dn", deployment_dn))
+        notes = list(span["notes"]) + [
+            f"scenarios: BTC price x a seeded daily factor path (driftless geometric random walk, {btc_vol_per_day:g}/day; "
+            "the offer sees the factor of UTC day d-2), fee share and Reg-Up / Reg-Down deployment rates drawn uniformly; "
+            "RRS, ECRS and Non-Spin keep the site's deployment rates; price-taker"]
+        conf = json_ready({"site": cfg.model_dump(mode="json"), "span": span, "strategy": strategy, "scenarios": scenarios,
+                           "seed": seed, "data": data_id, "assumptions": assumptions(cfg), "notes": notes})
+        report = run_study(tasks, out, study=E.SITE_STUDY, config=conf, context=E.SiteEnsembleContext(cfg, hourly, strategy),
+                           **study_run_kwargs(scheduler, workers, chunk_size, quiet))
+        rows = report.read()
+        if len(rows):
+            rows = rows.drop(columns=["task_key"]).sort_values("scenario").reset_index(drop=True)
+            q = E.site_quantiles(rows)
+            write_csv(out / "site_ensemble.csv", rows)
+            write_csv(out / "quantiles.csv", q)
+            if not as_json:
+                _print_quantiles(cfg.name, span, q, notes, assumptions(cfg))
+            console.print(f"wrote {out}/site_ensemble.csv, quantiles.csv ({len(rows)} scenarios)", highlight=False)
+    finish_study([report], as_json, {"span": span, "notes": notes, "assumptions": assumptions(cfg),
+                                     "quantiles": [] if q is None else json_ready(q.to_dict(orient="records"))})
+
+
+def _print_quantiles(name, span, q, notes, base) -> None:
+    from rich.table import Table
+
+    t = Table(title=f"{name}: P&L over scenarios [$], operating days {span['used'][0]} .. {span['used'][1]} (Central time)")
+    for c in ("metric", "scenarios", "mean", "5 %", "median", "95 %", "share < 0"):
+        t.add_column(c, justify="right")
+    for r in q.itertuples(index=False):
+        t.add_row(r.metric, str(r.scenarios), f"{r.mean:,.0f}", f"{r.q05:,.0f}", f"{r.q50:,.0f}", f"{r.q95:,.0f}",
+                  f"{r.share_below_zero:.0%}")
+    console.print(t)
+    for n in notes:
+        console.print(f"[yellow]note[/] {n}", highlight=False)
+    for a in base:
+        console.print(f"[dim]assumption (the site as described; a scenario overrides BTC, fee share, Reg deployment)[/] {a}",
+                      highlight=False)

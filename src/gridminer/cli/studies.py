@@ -13,40 +13,19 @@ from pathlib import Path
 
 import typer
 
-from gridminer.cli._common import console, print_json, user_errors, with_verbosity
+from gridminer.cli._common import (
+    CHUNK_SIZE,
+    NO_PROGRESS,
+    SCHEDULER,
+    WORKERS,
+    console,
+    finish_study,
+    parse_floats,
+    study_run_kwargs,
+    user_errors,
+    with_verbosity,
+)
 from gridminer.data.outputs import json_ready
-
-_SCHED_HELP = ("Where tasks run: unset = local processes; 'serial'; 'local' (Dask LocalCluster); or a Dask "
-               "scheduler address (tcp://host:8786) or scheduler file (.json). Default $GRIDMINER_SCHEDULER.")
-
-
-def _floats(name: str, text: str) -> list[float]:
-    try:
-        vals = [float(v) for v in text.split(",") if v.strip()]
-    except ValueError as exc:
-        raise ValueError(f"{name}: expected comma-separated numbers, got {text!r}") from exc
-    if not vals:
-        raise ValueError(f"{name}: expected at least one number")
-    return vals
-
-
-def _run_kwargs(scheduler, workers, chunk_size, quiet):
-    return {"scheduler": scheduler, "workers": workers, "chunk_size": chunk_size, "progress": not quiet}
-
-
-def _finish(reports, as_json: bool, payload: dict) -> None:
-    failed = [f for r in reports for f in r.failures]
-    missing = sum(r.missing for r in reports)
-    payload = {**payload, "runs": [r.to_dict() for r in reports]}
-    if as_json:
-        print_json(payload)
-    for r in reports:
-        console.print(f"{r.study}: {r.tasks} tasks, {r.already_done} already done, {r.computed} computed, "
-                      f"{r.failed} failed, {r.retried} retried, {r.missing} missing "
-                      f"({r.executor}, {r.workers} worker(s), {r.seconds:.1f} s)", highlight=False)
-    if failed or missing:
-        console.print(f"[yellow]{missing} task(s) not done; run the same command again to retry them[/]")
-        raise typer.Exit(code=1)
 
 
 @with_verbosity
@@ -59,10 +38,10 @@ def contingencies(
     fleet_mw: str = typer.Option("0,500,1000", "--fleet-mw", help="Miner fleet sizes [MW] (0 = existing regulation only)."),
     miner_switch_s: float = typer.Option(10.0, "--miner-switch-s", help="Seconds for the miners to switch fully off."),
     andes_worst: int = typer.Option(0, "--andes-worst", help="Rerun the K worst trips on the ANDES network backend (~24 s each)."),
-    scheduler: str = typer.Option(None, "--scheduler", help=_SCHED_HELP),
-    workers: int = typer.Option(None, "--workers", help="Local worker processes (default: all cores)."),
-    chunk_size: int = typer.Option(None, "--chunk-size", help="Tasks per submission (default: automatic)."),
-    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+    scheduler: str = SCHEDULER,
+    workers: int = WORKERS,
+    chunk_size: int = CHUNK_SIZE,
+    quiet: bool = NO_PROGRESS,
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON on stdout."),
 ) -> None:
     """Screen every generator trip of a network case, with and without a miner fleet (SFR; ANDES for the worst K)."""
@@ -93,9 +72,9 @@ def contingencies(
                 raise ValueError(ANDES_MISSING)
         case, records = read_network_case(raw, dyr)
         reports, results, summary = C.run_screen(
-            case, records, out, threshold_mw=threshold_mw, betas=_floats("--beta", beta),
-            fleets=_floats("--fleet-mw", fleet_mw), andes_worst=andes_worst, miner_switch_s=miner_switch_s,
-            raw_path=raw, dyr_path=dyr, **_run_kwargs(scheduler, workers, chunk_size, quiet))
+            case, records, out, threshold_mw=threshold_mw, betas=parse_floats("--beta", beta),
+            fleets=parse_floats("--fleet-mw", fleet_mw), andes_worst=andes_worst, miner_switch_s=miner_switch_s,
+            raw_path=raw, dyr_path=dyr, **study_run_kwargs(scheduler, workers, chunk_size, quiet))
         table = results.drop(columns=["task_key"]).sort_values(
             ["backend", "kind", "loss_mw", "contingency", "beta_mw_per_hz", "fleet_mw"],
             ascending=[False, False, False, True, True, True])
@@ -117,7 +96,7 @@ def contingencies(
         console.print(f"wrote {out}/contingencies.parquet|csv, coverage.csv, summary.json, contingency_*.png")
         if not as_json:
             _print_coverage(cov, summary)
-    _finish(reports, as_json, {"summary": json_ready(summary)})
+    finish_study(reports, as_json, {"summary": json_ready(summary)})
 
 
 def _print_coverage(cov, summary) -> None:
@@ -146,10 +125,10 @@ def montecarlo(
     sigma_hz: float = typer.Option(0.015, "--sigma-hz", help="Stationary std of the synthetic frequency [Hz]."),
     tau_s: float = typer.Option(120.0, "--tau-s", help="Correlation time of the synthetic frequency [s]."),
     deadband_hz: float = typer.Option(0.0, "--deadband-hz", help="AGC deadband half-width [Hz] (0.036 = ERCOT style)."),
-    scheduler: str = typer.Option(None, "--scheduler", help=_SCHED_HELP),
-    workers: int = typer.Option(None, "--workers", help="Local worker processes (default: all cores)."),
-    chunk_size: int = typer.Option(None, "--chunk-size", help="Tasks per submission (default: automatic)."),
-    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+    scheduler: str = SCHEDULER,
+    workers: int = WORKERS,
+    chunk_size: int = CHUNK_SIZE,
+    quiet: bool = NO_PROGRESS,
     as_json: bool = typer.Option(False, "--json", help="Print the quantile table as JSON on stdout."),
 ) -> None:
     """Monte Carlo dispatch: seeded SYNTHETIC frequency traces x fleets through the dispatch engine."""
@@ -157,7 +136,6 @@ def montecarlo(
     from gridminer.studies import montecarlo as M
     from gridminer.studies.figures import plot_montecarlo
     from gridminer.studies.runner import run_study
-    from gridminer.studies.store import StudyStore
 
     with user_errors():
         fleets = {}
@@ -179,10 +157,8 @@ def montecarlo(
                   "tau_s": tau_s, "deadband_hz": deadband_hz, "frequency": "SYNTHETIC Ornstein-Uhlenbeck, open loop",
                   "fleets": {n: fl.to_frame().to_dict(orient="list") for n, fl in fleets.items()}}
         report = run_study(tasks, out, study=M.STUDY, config=config, context=fleets,
-                           **_run_kwargs(scheduler, workers, chunk_size, quiet))
-        store = StudyStore(out)
-        store.open(M.STUDY)
-        res = store.read(report.keys)
+                           **study_run_kwargs(scheduler, workers, chunk_size, quiet))
+        res = report.read()
         q = M.quantile_table(res) if len(res) else None
         if q is not None:
             write_parquet(out / "montecarlo.parquet", res.drop(columns=["task_key"]), index=False)
@@ -191,7 +167,7 @@ def montecarlo(
             console.print(f"wrote {out}/montecarlo.parquet, quantiles.csv, montecarlo.png (SYNTHETIC frequency)")
             if not as_json:
                 _print_quantiles(q)
-    _finish([report], as_json, {"quantiles": [] if q is None else q.to_dict(orient="records")})
+    finish_study([report], as_json, {"quantiles": [] if q is None else q.to_dict(orient="records")})
 
 
 def _print_quantiles(q) -> None:
@@ -215,21 +191,18 @@ def ensemble(
     mwh_per_btc: str = typer.Option("100,150,200,250,300,350,400", "--mwh-per-btc", help="Energy per BTC [MWh/BTC]."),
     electricity: str = typer.Option("nan", "--electricity", help="Electricity prices [$/MWh] ('nan' = hourly DAM)."),
     chunk: int = typer.Option(4, "--chunk", help="Values of each axis per task."),
-    scheduler: str = typer.Option(None, "--scheduler", help=_SCHED_HELP),
-    workers: int = typer.Option(None, "--workers", help="Local worker processes (default: all cores)."),
-    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+    scheduler: str = SCHEDULER,
+    workers: int = WORKERS,
+    quiet: bool = NO_PROGRESS,
     as_json: bool = typer.Option(False, "--json", help="Print the scenario table as JSON on stdout."),
 ) -> None:
     """Scenario ensemble of the case-study sweep (BTC price x MWh/BTC x electricity), split into tasks."""
-    import numpy as np
 
-    from gridminer.casestudy.market import assemble_hourly
-    from gridminer.casestudy.reproduce import ReproduceConfig, _deployment, load_inputs
+    from gridminer.casestudy.inputs import ReproduceConfig, hourly_tables, load_inputs
     from gridminer.config import ConfigError, load_toml
     from gridminer.data.outputs import write_csv
     from gridminer.studies import ensembles as E
     from gridminer.studies.runner import run_study
-    from gridminer.studies.store import StudyStore
 
     with user_errors():
         try:
@@ -239,19 +212,10 @@ def ensemble(
         if demo:
             cfg = cfg.model_copy(update={"demo": True})
         frames, info = load_inputs(cfg)
-        procured = frames.get("ercot_as_procured", frames.get("ercot_as_plan"))
-        hourly_all = assemble_hourly(frames["ercot_as_prices"], btc_price=frames.get("btc_price"),
-                                     btc_difficulty=frames.get("btc_difficulty"), dam_spp=frames.get("ercot_dam_spp"),
-                                     as_procured=procured, regulation_deployed=frames.get("ercot_regulation_deployed"),
-                                     settlement_point=cfg.settlement_point)
-        dep_all = _deployment(cfg, hourly_all)
-        import pandas as pd
-
-        mask = np.asarray((hourly_all["local_date"] >= pd.Timestamp(cfg.start)) & (hourly_all["local_date"] < pd.Timestamp(cfg.end)))
-        hourly, dep = hourly_all.loc[mask], dep_all.subset(mask)
+        _, _, hourly, dep = hourly_tables(cfg, frames)
         if not len(hourly):
             raise ValueError(f"ercot_as_prices: no hours with Reg-Up/Reg-Down prices in {cfg.start}..{cfg.end}")
-        b, e, lam = _floats("--btc", btc), _floats("--mwh-per-btc", mwh_per_btc), _floats("--electricity", electricity)
+        b, e, lam = parse_floats("--btc", btc), parse_floats("--mwh-per-btc", mwh_per_btc), parse_floats("--electricity", electricity)
         data_id = f"{'demo' if info['synthetic'] else 'store'}:{cfg.start}..{cfg.end}:{len(hourly)}h:{dep.source}"
         tasks = E.sweep_tasks(b, e, lam, chunk=chunk, data_id=data_id)
         conf = {"reproduce_config": cfg.model_dump(mode="json"), "btc_usd": b, "mwh_per_btc": e,
@@ -259,12 +223,10 @@ def ensemble(
                 "synthetic": bool(info["synthetic"])}
         conf = json_ready(conf)
         report = run_study(tasks, out, study=E.SWEEP_STUDY, config=conf, context=E.SweepContext(hourly, dep),
-                           **_run_kwargs(scheduler, workers, 1, quiet))
-        store = StudyStore(out)
-        store.open(E.SWEEP_STUDY)
-        rows = store.read(report.keys)
+                           **study_run_kwargs(scheduler, workers, 1, quiet))
+        rows = report.read()
         if len(rows):
             write_csv(out / "sweep_ensemble.csv", rows.drop(columns=["task_key"]))
             console.print(f"wrote {out}/sweep_ensemble.csv ({len(rows)} scenarios"
                           f"{', SYNTHETIC demo market' if info['synthetic'] else ''})")
-    _finish([report], as_json, {"rows": [] if not len(rows) else json_ready(rows.drop(columns=["task_key"]).to_dict(orient="records"))})
+    finish_study([report], as_json, {"rows": [] if not len(rows) else json_ready(rows.drop(columns=["task_key"]).to_dict(orient="records"))})

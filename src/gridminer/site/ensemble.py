@@ -30,7 +30,7 @@ import pandas as pd
 from gridminer.site.backtest import backtest, prepare
 from gridminer.site.schema import SiteConfig
 
-__all__ = ["draw_scenarios", "ensemble", "ensemble_batch", "run_scenario"]
+__all__ = ["draw_scenarios", "ensemble", "ensemble_batch", "run_scenario", "scenario_draw", "scenario_params", "table_days"]
 
 
 def run_scenario(cfg: SiteConfig, hourly: pd.DataFrame, params: dict, strategy: str = "month_hour_out_of_sample") -> dict:
@@ -63,13 +63,68 @@ def ensemble(cfg: SiteConfig, hourly: pd.DataFrame, scenarios: list[dict], strat
     return pd.DataFrame([run_scenario(cfg, hourly, s, strategy) for s in scenarios])
 
 
-def draw_scenarios(n: int, n_days: int, *, seed: int = 2023, btc_vol_per_day: float = 0.035,
-                   fee_share=(0.0, 0.1), deployment_up=(-0.3, -0.05), deployment_dn=(0.1, 0.4)) -> dict:
-    """Seeded scenario draws: daily BTC factor paths (geometric random walk), fee share, deployment rates."""
-    rng = np.random.default_rng(seed)
-    path = np.exp(np.cumsum(rng.normal(0.0, btc_vol_per_day, (n, n_days)), axis=1))
-    return {"btc_factor_daily": path, "fee_share": rng.uniform(*fee_share, n),
-            "eps_up": rng.uniform(*deployment_up, n), "eps_dn": rng.uniform(*deployment_dn, n), "seed": seed}
+def scenario_draw(index: int, n_days: int, *, seed: int = 2023, btc_vol_per_day: float = 0.035,
+                  fee_share=(0.0, 0.1), deployment_up=(-0.3, -0.05), deployment_dn=(0.1, 0.4)) -> dict:
+    """Scenario ``index`` of a seeded ensemble, drawn from its own stream (``default_rng([seed, index])``).
+
+    So scenario i is the same whether it is drawn alone (one task of a study), or with the
+    others by :func:`draw_scenarios`, in any order, on any worker.
+
+    Parameters
+    ----------
+    index : int
+        Scenario number (≥ 0).
+    n_days : int
+        Operating days of the BTC factor path.
+    seed : int
+        Ensemble seed.
+    btc_vol_per_day : float
+        Daily volatility of the log BTC factor [-] (a driftless geometric random walk that starts
+        at 1 before day 0).
+    fee_share, deployment_up, deployment_dn : (low, high)
+        Uniform ranges of the fee share [-] and of the Reg-Up-like (RRS, ECRS, Non-Spin keep
+        the site's rate) and Reg-Down deployment rates ε [-].
+
+    Returns
+    -------
+    dict
+        ``btc_factor_daily`` (n_days,), ``fee_share``, ``eps_up``, ``eps_dn``, ``index``, ``seed``.
+    """
+    if int(index) < 0 or int(n_days) < 1:
+        raise ValueError(f"scenario_draw: expected index >= 0 and n_days >= 1, got {index}, {n_days}")
+    rng = np.random.default_rng([int(seed), int(index)])
+    path = np.exp(np.cumsum(rng.normal(0.0, btc_vol_per_day, int(n_days))))
+    return {"btc_factor_daily": path, "fee_share": float(rng.uniform(*fee_share)),
+            "eps_up": float(rng.uniform(*deployment_up)), "eps_dn": float(rng.uniform(*deployment_dn)),
+            "index": int(index), "seed": int(seed)}
+
+
+def draw_scenarios(n: int, n_days: int, *, seed: int = 2023, **ranges) -> dict:
+    """Scenarios 0 … n − 1 of :func:`scenario_draw`, stacked: ``btc_factor_daily`` (n, n_days),
+    ``fee_share``, ``eps_up``, ``eps_dn`` (n,), ``seed``."""
+    d = [scenario_draw(i, n_days, seed=seed, **ranges) for i in range(int(n))]
+    return {"btc_factor_daily": np.array([x["btc_factor_daily"] for x in d]).reshape(len(d), int(n_days)),
+            "fee_share": np.array([x["fee_share"] for x in d]), "eps_up": np.array([x["eps_up"] for x in d]),
+            "eps_dn": np.array([x["eps_dn"] for x in d]), "seed": int(seed)}
+
+
+def table_days(hourly: pd.DataFrame) -> np.ndarray:
+    """Operating-day number of every hour of ``hourly`` (0 = its first day) [-]."""
+    days = hourly["local_date"].to_numpy("datetime64[D]")
+    return ((days - days.min()) / np.timedelta64(1, "D")).astype(np.int64)
+
+
+def scenario_params(hourly: pd.DataFrame, draw: dict) -> dict:
+    """The :func:`run_scenario` parameters of one draw: the hourly BTC factor of the hour's
+    operating day, the known factor of day d − 2 (NaN for the first two days), fee share,
+    Reg-Up / Reg-Down deployment rates."""
+    di = table_days(hourly)
+    f = np.asarray(draw["btc_factor_daily"], float)
+    if f.size < int(di.max()) + 1:
+        raise ValueError(f"draw: btc_factor_daily has {f.size} days, the table {int(di.max()) + 1}")
+    return {"btc_factor": f[di], "btc_factor_known": np.where(di >= 2, f[np.maximum(di - 2, 0)], np.nan),
+            "fee_share": float(draw["fee_share"]),
+            "deployment": {"REGUP": float(draw["eps_up"]), "REGDN": float(draw["eps_dn"])}}
 
 
 def _kernel():
@@ -143,8 +198,7 @@ def ensemble_batch(prepared, draws: dict) -> np.ndarray:
         _KERNEL = _kernel()
     p = prepared
     h = p.hourly
-    days = h["local_date"].to_numpy("datetime64[D]")
-    day = ((days - days.min()) / np.timedelta64(1, "D")).astype(np.int64)
+    day = table_days(h)
     day_k = day - 2
     lam = h["lam_usd_per_mwh"].to_numpy(float)
     lam_k = h["lam_known_usd_per_mwh"].to_numpy(float)

@@ -13,9 +13,17 @@ on the whole grid. A ``None`` axis value means "the historical hourly series" (N
 
 Site ensembles
 --------------
-The site backtest ensemble (BTC price paths, fee share, deployment draws) needs helper
-"site"'s ``gridminer.site`` engine, which is not on main yet: :func:`site_ensemble_tasks` is
-the named hook; it raises :class:`NotImplementedError` saying so until that package exists.
+:func:`site_ensemble_tasks` makes one task per scenario of a site backtest
+(:mod:`gridminer.site.ensemble`): a seeded BTC price path (daily factors, a driftless
+geometric random walk; the offer sees the factor of UTC day d − 2), a fee share and Reg-Up /
+Reg-Down deployment rates, each drawn from the scenario's own stream
+(:func:`gridminer.site.ensemble.scenario_draw`), so a scenario's numbers do not depend on which
+worker runs it or on the other scenarios. :func:`run_site_scenario` settles the site's
+strategy on the drawn inputs with the ordinary engine (per-product caps, every product's own
+deployment rate, price impact off); :func:`site_quantiles` summarises the rows. The numba
+batch kernel :func:`gridminer.site.ensemble.ensemble_batch` gives the same totals for the cases
+it covers and is faster on one machine; the tasks are for ensembles that need the full engine,
+many workers or resuming.
 """
 
 from __future__ import annotations
@@ -26,15 +34,20 @@ import pandas as pd
 from gridminer.studies.runner import Task
 
 __all__ = [
+    "SITE_STUDY",
     "SWEEP_STUDY",
+    "SiteEnsembleContext",
     "SweepContext",
     "assemble_sweep",
+    "run_site_scenario",
     "run_sweep_block",
     "site_ensemble_tasks",
+    "site_quantiles",
     "sweep_tasks",
 ]
 
 SWEEP_STUDY = "casestudy_sweep"
+SITE_STUDY = "site_ensemble"
 
 
 class SweepContext:
@@ -136,22 +149,83 @@ def assemble_sweep(rows: pd.DataFrame, btc_usd, mwh_per_btc, electricity_usd_per
                        arr("share_neither"), int(t["hours"].iloc[0]), float(capacity_mw), energy_axis)
 
 
-def site_ensemble_tasks(*args, **kwargs):
-    """Scenario ensemble of the site backtest (BTC price paths, fee share, deployment draws).
+class SiteEnsembleContext:
+    """Inputs shared by every scenario of a site ensemble: the site, its hourly table, the strategy."""
 
-    Hook for ``gridminer.site`` (helper "site", issue 9): its engine was not on main when the
-    study runner was written, so there is nothing to run yet.
+    def __init__(self, cfg, hourly: pd.DataFrame, strategy: str = "month_hour_out_of_sample"):
+        from gridminer.site.ensemble import table_days
 
-    Raises
-    ------
-    NotImplementedError
-        Until ``gridminer.site`` exists; then each draw becomes one :class:`Task` whose
-        function calls the site backtest with the drawn paths (seed from
-        :func:`gridminer.studies.runner.task_seed`).
-    """
+        self.cfg, self.hourly, self.strategy = cfg, hourly, strategy
+        self.n_days = int(table_days(hourly).max()) + 1
+
+
+def _range(name: str, value, low: float, high: float) -> list[float]:
     try:
-        import gridminer.site  # noqa: F401
-    except ImportError as exc:
-        raise NotImplementedError("the site ensemble needs gridminer.site (issue 9), which is not installed on this "
-                                  "branch yet; the case-study sweep ensemble is available") from exc
-    raise NotImplementedError("gridminer.site exists but its ensemble is not wired into the study runner yet")
+        a, b = (float(v) for v in value)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name}: expected two numbers (low, high), got {value!r}") from exc
+    if not (low <= a <= b <= high):
+        raise ValueError(f"{name}: expected {low:g} <= low <= high <= {high:g}, got {a:g}, {b:g}")
+    return [a, b]
+
+
+def site_ensemble_tasks(n: int, *, seed: int = 2023, data_id: str = "", btc_vol_per_day: float = 0.035,
+                        fee_share=(0.0, 0.1), deployment_up=(-0.3, -0.05), deployment_dn=(0.1, 0.4)) -> list[Task]:
+    """One task per scenario 0 … n − 1 (see the module docstring).
+
+    Parameters
+    ----------
+    n : int
+        Scenarios (≥ 1).
+    seed : int
+        Ensemble seed.
+    data_id : str
+        Identifies the site and its hourly table (part of every task's parameters, so results
+        computed for another site or period are never taken as done).
+    btc_vol_per_day : float
+        Daily volatility of the log BTC factor [-], ≥ 0.
+    fee_share : (low, high)
+        Uniform range of the fee share of the block reward [-], within [0, 1).
+    deployment_up, deployment_dn : (low, high)
+        Uniform ranges of the Reg-Up ε [-] (within [−1, 0]) and Reg-Down ε [-] (within [0, 1]).
+    """
+    if int(n) < 1:
+        raise ValueError(f"--scenarios: expected a positive integer, got {n}")
+    if not (float(btc_vol_per_day) >= 0):
+        raise ValueError(f"--btc-vol-per-day: expected >= 0, got {btc_vol_per_day}")
+    fs = _range("--fee-share", fee_share, 0.0, 0.99)
+    up = _range("--deployment-up", deployment_up, -1.0, 0.0)
+    dn = _range("--deployment-dn", deployment_dn, 0.0, 1.0)
+    return [Task(run_site_scenario, {"scenario": i, "seed": int(seed), "btc_vol_per_day": float(btc_vol_per_day),
+                                     "fee_share_range": fs, "deployment_up_range": up, "deployment_dn_range": dn,
+                                     "data": data_id}) for i in range(int(n))]
+
+
+def run_site_scenario(params: dict, ctx: SiteEnsembleContext) -> dict:
+    """One scenario: its draw, then :func:`gridminer.site.ensemble.run_scenario` [$]."""
+    from gridminer.site.ensemble import run_scenario, scenario_draw, scenario_params
+
+    d = scenario_draw(params["scenario"], ctx.n_days, seed=params["seed"], btc_vol_per_day=params["btc_vol_per_day"],
+                      fee_share=params["fee_share_range"], deployment_up=params["deployment_up_range"],
+                      deployment_dn=params["deployment_dn_range"])
+    row = run_scenario(ctx.cfg, ctx.hourly, scenario_params(ctx.hourly, d), ctx.strategy)
+    row.pop("deployment", None)
+    f = d["btc_factor_daily"]
+    return {**row, "strategy": ctx.strategy, "eps_up": d["eps_up"], "eps_dn": d["eps_dn"],
+            "btc_factor_mean": float(f.mean()), "btc_factor_final": float(f[-1])}
+
+
+def site_quantiles(rows: pd.DataFrame) -> pd.DataFrame:
+    """Per P&L column [$] (``total_usd``, ``participation_usd``, ``mining_usd``, ``<PRODUCT>_usd``):
+    scenarios, mean, 5 / 50 / 95 % quantiles and the share of scenarios below zero."""
+    cols = [c for c in rows.columns if c.endswith("_usd")]
+    out = []
+    for c in cols:
+        v = rows[c].to_numpy(float)
+        v = v[np.isfinite(v)]
+        if not v.size:
+            continue
+        q05, q50, q95 = np.quantile(v, [0.05, 0.5, 0.95])
+        out.append({"metric": c, "scenarios": int(v.size), "mean": float(v.mean()), "q05": float(q05),
+                    "q50": float(q50), "q95": float(q95), "share_below_zero": float((v < 0).mean())})
+    return pd.DataFrame(out)

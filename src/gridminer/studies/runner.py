@@ -187,6 +187,12 @@ class StudyReport:
     def to_dict(self) -> dict:
         return {k: (str(v) if isinstance(v, Path) else v) for k, v in self.__dict__.items() if k != "keys"}
 
+    def read(self) -> pd.DataFrame:
+        """The rows of this study's tasks that are done (every run's, not only this one's)."""
+        store = StudyStore(self.out)
+        store.open(self.study)
+        return store.read(self.keys)
+
 
 # ----------------------------------------------------------------------------------------
 # worker side
