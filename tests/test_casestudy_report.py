@@ -248,3 +248,21 @@ def test_since_the_paper(state):
     d = pd.to_datetime(h["local_date"])
     assert sp["regup_mean_2024_before_after_halving"]["after"] == pytest.approx(
         h.loc[(d >= "2024-04-20") & (d < "2025-01-01"), "regup_usd_per_mw"].mean())
+
+
+def test_since_the_paper_every_product_through_the_site_engine(state):
+    """ECRS (from 2023-06-10) carries the Load Resource's income after the paper; its 2024 price
+    collapse (mean $58.15 -> $8.23/MW, PROVENANCE) shows in the rule's P&L."""
+    se = state.results["since_paper"]["site_engine"]
+    assert se["products"] == ["REGUP", "REGDN", "RRS", "ECRS", "NSPIN"]
+    assert se["span"]["used"][0] == "2023-01-01" and any("ECRS starts 2023-06-10" in n for n in se["span"]["notes"])
+    rule, pf, mine = (se["per_year"][s] for s in ("month_hour_out_of_sample", "perfect_foresight", "mine_only"))
+    for y, v in rule.items():
+        assert v["participation_usd"] == pytest.approx(sum(v[f"{p}_usd"] for p in se["products"]), rel=1e-9)
+        assert v["participation_usd"] <= pf[y]["participation_usd"] + 1e-6
+        assert mine[y]["participation_usd"] == 0.0 and v["mining_usd"] <= mine[y]["mining_usd"] + 1e-6
+    assert se["largest_product"] == "ECRS"
+    assert rule["2023"]["ECRS_usd"] > 4 * rule["2024"]["ECRS_usd"] > 0  # 2023: from June 10 only
+    assert rule["2023"]["ECRS_usd"] > 10 * abs(rule["2023"]["REGUP_usd"])
+    assert 0 < se["top_days"]["top_1pct_share"] < 1
+    assert "every product a Load Resource can sell" in state.results["since_paper"]["verdict"]

@@ -126,6 +126,11 @@ def since_paper(sp: dict, *, synthetic: bool = False):
         if key in sp:
             v = sp[key]["annual_profit_10mw_usd_by_year"]
             a2.plot([int(y) for y in v], np.asarray(list(v.values())) / 1e6, ls, ms=3, label=_t(lab))
+    se = sp.get("site_engine")
+    if se:
+        v = se["per_year"]["month_hour_out_of_sample"]
+        a2.plot([int(y) for y in v], [v[y]["participation_usd"] / 1e6 for y in v], "-^", ms=3, color="#2e8b57",
+                label=_t("every product, site engine, out-of-sample: AS income net of displaced mining (last year partial)"))
     a2.axhline(6.0, color="k", lw=0.7, ls=":")
     yrs = sorted({int(y) for k in ("fixed_150_mwh_per_btc", "machine") if k in sp for y in sp[k]["annual_profit_10mw_usd_by_year"]})
     a2.set_xticks(yrs)
@@ -135,5 +140,7 @@ def since_paper(sp: dict, *, synthetic: bool = False):
     a2.set_title("The paper's month-hour rule (in-sample) year by year since 2023")
     a2.legend(fontsize=7)
     _stamp(fig, f"{'SYNTHETIC DATA. ' if synthetic else ''}Span {sp['span'][0]} to {sp['span'][1]}; {sp['electricity']}; "
-                f"deployment {sp['deployment']}; historical BTC. ECRS participation not evaluated (price shown only).", synthetic)
+                f"deployment {sp['deployment']}; historical BTC."
+                + (" Every-product line: the site engine (Reg-Up/Down, RRS, ECRS from 2023-06-10, Non-Spin), flat deployment "
+                   "rates, no fees." if se else " ECRS participation not evaluated (price shown only)."), synthetic)
     return fig

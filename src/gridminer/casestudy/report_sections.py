@@ -252,5 +252,39 @@ def since_section(r: dict) -> str:
     hv = sp["regup_mean_2024_before_after_halving"]
     return (f"<p>Span {_e(sp['span'][0])} to {_e(sp['span'][1])}; {_e(sp['electricity'])}; deployment {_e(sp['deployment'])}. "
             f"In 2024 Reg-Up averaged {_usd(hv['before'], 2)}/MW before the halving ({_e(sp['halving'])}) and "
-            f"{_usd(hv['after'], 2)}/MW after it. The ECRS row is the price only: ECRS participation is not modelled here.</p>"
-            f"<table><tr><th></th>{head}</tr>{rows}</table><p><b>Verdict.</b> {_e(sp['verdict'])}</p>")
+            f"{_usd(hv['after'], 2)}/MW after it. The rows above use the paper's two products; the table below "
+            "adds every product a Load Resource can sell.</p>"
+            f"<table><tr><th></th>{head}</tr>{rows}</table>{_site_engine_table(sp.get('site_engine'))}"
+            f"<p><b>Verdict.</b> {_e(sp['verdict'])}</p>")
+
+
+def _site_engine_table(se: dict | None) -> str:
+    """The site engine's reading of the same years: participation P&L per product and strategy [$]."""
+    if not se:
+        return ""
+    rule = se["per_year"]["month_hour_out_of_sample"]
+    years = sorted(rule)
+    head = "".join(f"<th>{_e(y)}</th>" for y in years)
+    rows = ""
+    for p in se["products"]:
+        rows += f"<tr><td>{_e(p)}: out-of-sample rule [$]</td>" + "".join(
+            f'<td class="num">{_usd(rule[y][p + "_usd"])}</td>' for y in years) + "</tr>"
+    for s, lab in (("month_hour_out_of_sample", "all products: out-of-sample rule"),
+                   ("perfect_foresight", "all products: perfect-foresight bound")):
+        v = se["per_year"][s]
+        rows += f"<tr><td><b>{_e(lab)}</b> [$]</td>" + "".join(
+            f'<td class="num">{_usd(v[y]["participation_usd"])}</td>' for y in years) + "</tr>"
+    mine = se["per_year"]["mine_only"]
+    rows += "<tr><td>mining only (no offers), net [$]</td>" + "".join(
+        f'<td class="num">{_usd(mine[y]["total_usd"])}</td>' for y in years) + "</tr>"
+    td = se["top_days"]
+    share = td["top_1pct_share"]
+    last = se["span"]["used"][1]
+    return (f"<p><b>Every product, through the site engine</b> ({_e(se['site'])}; operating days "
+            f"{_e(se['span']['used'][0])} to {_e(last)}, Central time; the last year is partial, not annualised). "
+            "Participation P&amp;L is the ancillary income net of the mining it displaced. "
+            + (f"The top {td['top_1pct_days']} days (1 %) carry {share:.0%} of the rule's participation P&amp;L; "
+               f"the best day, {_e(td['best_day'])}, {td['best_day_share']:.0%}. " if share == share else "")
+            + " ".join(_e(n) for n in se["span"]["notes"]) + "</p>"
+            f"<table><tr><th></th>{head}</tr>{rows}</table>"
+            "<p class=\"note\">Assumptions: " + "; ".join(_e(a) for a in se["assumptions"]) + ".</p>")

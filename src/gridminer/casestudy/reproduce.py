@@ -379,7 +379,7 @@ def _compute_since(st: RunState) -> None:
     cfg = st.cfg
     machine = next(iter(cfg.machines.items()), ("Antminer S19 XP", 21.5))
     st.results["since_paper"] = since_paper(st.hourly_all, st.econ, machine=machine, window_days=cfg.window_days,
-                                            min_days=cfg.min_days) if cfg.engines else None
+                                            min_days=cfg.min_days, frames=st.frames) if cfg.engines else None
 
 
 def compute_stage(st: RunState, stages: _Stages | None = None) -> RunState:

@@ -1,15 +1,22 @@
-"""The market since the paper: 2023-01 to the end of the data, with the paper's own machinery.
+"""The market since the paper: 2023-01 to the end of the data, with the paper's own machinery and the site engine.
 
 The paper's data ends in December 2022. This chapter re-runs its rule on what came after,
-year by year: the Reg-Up / Reg-Down (and, as a price fact only, ECRS) mean clearing prices,
-the potential profit R*, and the 10 MW figure of the in-sample month-hour rule plus the
-out-of-sample month-hour backtest, each with the paper's fixed 150 MWh/BTC and with a
-machine's J/TH, the daily difficulty and the block subsidy by date (so the April 2024
-halving, 6.25 → 3.125 BTC per block on 2024-04-20, doubles the energy per BTC). Electricity
-is the paper's flat $50/MWh (the DAM hub series of the store ends before the data does).
-Deployment: the paper's Table I flat rates (no public deployment data). ECRS participation
-is NOT covered: its deliverability rules are not part of this model (they belong to the site
-engine, ``gridminer.site``, when it is installed). Pure computation.
+year by year: the Reg-Up / Reg-Down / ECRS mean clearing prices, the potential profit R*, and
+the 10 MW figure of the in-sample month-hour rule plus the out-of-sample month-hour backtest,
+each with the paper's fixed 150 MWh/BTC and with a machine's J/TH, the daily difficulty and the
+block subsidy by date (so the April 2024 halving, 6.25 → 3.125 BTC per block on 2024-04-20,
+doubles the energy per BTC). Electricity is the paper's flat $50/MWh (the DAM hub series of
+the store ends before the data does). Deployment: the paper's Table I flat rates (no public
+deployment data).
+
+Every product a Load Resource can sell (:func:`site_since_paper`): the same 10 MW of the
+machine as a :mod:`gridminer.site` site offering Reg-Up, Reg-Down, RRS, ECRS (from 2023-06-10)
+and Non-Spin where their prices exist, settled hour by hour by the site engine with the
+out-of-sample month-hour rule (offers from what is known at 10:00 CT on d − 1), the
+perfect-foresight bound, and mining only; flat $50/MWh, no transaction fees and no pool fee
+(as the paper's energy-per-BTC reading), PUE 1, the difficulty of the UTC day, the site
+engine's default deployment rates (Reg-Up −0.16, Reg-Down +0.25 from Table I; RRS, ECRS,
+Non-Spin 0: no public deployment record). Pure computation.
 """
 
 from __future__ import annotations
@@ -19,14 +26,19 @@ import dataclasses
 import numpy as np
 import pandas as pd
 
-__all__ = ["HALVING_2024", "since_paper"]
+from gridminer.data.timestamps import MARKET_TZ
+
+__all__ = ["HALVING_2024", "SITE_STRATEGIES", "since_paper", "site_since_paper"]
 
 #: Bitcoin's fourth halving (block 840,000), 2024-04-20 UTC: subsidy 6.25 -> 3.125 BTC.
 HALVING_2024 = "2024-04-20"
 
+#: Strategies of the site-engine reading (the rule, its bound, and the baseline without offers).
+SITE_STRATEGIES = ("month_hour_out_of_sample", "perfect_foresight", "mine_only")
+
 
 def since_paper(hourly_all: pd.DataFrame, econ, *, start: str = "2023-01-01", machine: tuple[str, float] = ("Antminer S19 XP", 21.5),
-                window_days: int = 28, min_days: int = 7) -> dict | None:
+                window_days: int = 28, min_days: int = 7, frames: dict | None = None) -> dict | None:
     """Year-by-year headlines from ``start`` to the end of ``hourly_all`` (see module docstring).
 
     Returns
@@ -36,7 +48,8 @@ def since_paper(hourly_all: pd.DataFrame, econ, *, start: str = "2023-01-01", ma
         2019 onwards for comparison), ``regup_mean_before_after_halving``, per energy reading
         (``fixed_150_mwh_per_btc``, ``machine``): ``annual_profit_10mw_usd_by_year``,
         ``oos_annual_profit_usd_per_mw_by_year``, ``mean_r_usd_per_mw_h_by_year``,
-        ``share_hours_regup_by_year``; ``verdict``; ``None`` when no hour after ``start`` exists.
+        ``share_hours_regup_by_year``; ``site_engine`` (:func:`site_since_paper` on ``frames``, or
+        ``None`` without them); ``verdict``; ``None`` when no hour after ``start`` exists.
     """
     from gridminer.casestudy import paper
     from gridminer.casestudy.deployment import deployment_rates
@@ -90,6 +103,18 @@ def since_paper(hourly_all: pd.DataFrame, econ, *, start: str = "2023-01-01", ma
     best = readings.get("machine") and "machine" or "fixed_150_mwh_per_btc"
     yrs = out[best]["annual_profit_10mw_usd_by_year"]
     up = prices.get("REGUP", {})
+    out["site_engine"] = site_since_paper(frames, start, machine=machine, window_days=window_days,
+                                          min_days=min_days) if frames is not None else None
+    se = out["site_engine"]
+    every = ""
+    if se:
+        oos = {y: v["participation_usd"] for y, v in se["per_year"]["month_hour_out_of_sample"].items()}
+        every = (" With every product a Load Resource can sell (the site engine: Reg-Up/Down, RRS, ECRS, Non-Spin; "
+                 "out-of-sample rule), the same 10 MW would have added "
+                 + ", ".join(f"${v / 1e6:,.2f}M in {y}" for y, v in oos.items())
+                 + f" over mining alone, {se['largest_product_share']:.0%} of it from {se['largest_product']}"
+                 + (f"; the top 1 % of days carry {se['top_days']['top_1pct_share']:.0%} of it"
+                    if np.isfinite(se["top_days"]["top_1pct_share"]) else "") + ".")
     out["verdict"] = (
         f"After the paper's data the case weakens: Reg-Up averaged ${up.get('2023', float('nan')):,.2f}/MW in 2023 and "
         f"${up.get('2024', float('nan')):,.2f}/MW in 2024 (2022: ${up.get('2022', float('nan')):,.2f}); the paper's month-hour rule "
@@ -97,5 +122,72 @@ def since_paper(hourly_all: pd.DataFrame, econ, *, start: str = "2023-01-01", ma
         + ", ".join(f"${v / 1e6:,.2f}M in {y}" for y, v in yrs.items())
         + f" (the last year to {out['span'][1]}, annualised)"
         + f" ({out[best]['energy']}), against the paper's 'over $6M/yr'. Regulation alone no longer pays a mining facility "
-          "at the paper's scale; ECRS, the product ERCOT added in June 2023, is not evaluated here.")
+          "at the paper's scale." + every)
     return out
+
+
+def site_since_paper(frames: dict, start: str = "2023-01-01", *, machine: tuple[str, float] = ("Antminer S19 XP", 21.5),
+                     capacity_mw: float = 10.0, electricity_usd_per_mwh: float = 50.0, window_days: int = 28,
+                     min_days: int = 7) -> dict | None:
+    """Every product through the site engine, ``start`` to the end of the data (see the module docstring).
+
+    Parameters
+    ----------
+    frames : dict
+        Series name -> long table as :func:`gridminer.data.load` returns it (``ercot_as_prices``,
+        ``btc_price``, ``btc_difficulty``).
+    machine : (name, J/TH)
+        The machine; a catalogue name is used as such, else its efficiency [J/TH].
+
+    Returns
+    -------
+    dict or None
+        ``site`` (its description), ``span`` (the site engine's span dict), ``products``,
+        ``per_year`` (``{strategy: {year: {total_usd, mining_usd, participation_usd, <PRODUCT>_usd}}}``),
+        ``top_days`` (share of the rule's participation P&L on the top 1 % of days),
+        ``largest_product`` and its share, ``assumptions``; ``None`` when no operating day from
+        ``start`` has the inputs.
+    """
+    from gridminer import mining
+    from gridminer.site.backtest import backtest, top_days_share
+    from gridminer.site.run import assumptions, study_table
+    from gridminer.site.schema import SiteConfig
+
+    asp = frames.get("ercot_as_prices")
+    if asp is None or not len(asp) or "btc_price" not in frames or "btc_difficulty" not in frames:
+        return None
+    have = set(asp["product"].astype(str).unique())
+    products = [p for p in ("REGUP", "REGDN", "RRS", "ECRS", "NSPIN") if p in have]
+    if not {"REGUP", "REGDN"} <= set(products):
+        return None
+    name, eff = machine
+    cls = {"name": name} if name in mining.machines() else {"efficiency_j_per_th": float(eff)}
+    cfg = SiteConfig.model_validate({
+        "name": f"{capacity_mw:g} MW of {name}", "pue": 1.0, "machines": [{**cls, "mw": float(capacity_mw)}],
+        "contract": {"kind": "flat", "flat_usd_per_mwh": float(electricity_usd_per_mwh)},
+        "mining": {"fee_share": 0.0, "pool_fee": 0.0, "difficulty": "daily_mean"},
+        "response": {"agc_4s_following": True, "frequency_relay": True, "ramp_mw_per_s": float(capacity_mw),
+                     "min_response_time_s": 0.2},
+        "products": {"allowed": products},
+        "strategy": {"window_days": int(window_days), "min_days": int(min_days)}})
+    last = max(pd.to_datetime(asp["interval_start_utc"], utc=True).max(), pd.Timestamp(start, tz="UTC"))
+    end = (last.tz_convert(MARKET_TZ).tz_localize(None).normalize() + pd.Timedelta(days=1)).date().isoformat()
+    try:
+        hourly, span = study_table(cfg, start, end, frames=frames)
+    except ValueError:
+        return None
+    bt = backtest(cfg, hourly, list(SITE_STRATEGIES))
+    py = bt.per_year()
+    cols = ["total_usd", "mining_usd", "participation_usd"] + [f"{p}_usd" for p in bt.prepared.products]
+    per_year = {s: {str(int(r["year"])): {c: float(r[c]) for c in cols} for _, r in g.iterrows()}
+                for s, g in py.groupby("strategy", sort=False)}
+    rule = "month_hour_out_of_sample"
+    part = bt.participation[rule]
+    by_product = {p: float(part[:, :, j].sum()) for j, p in enumerate(bt.prepared.products)}
+    total = sum(by_product.values())
+    top = max(by_product, key=by_product.get)
+    return {"site": cfg.name, "span": span, "products": list(bt.prepared.products), "per_year": per_year,
+            "by_product_usd": by_product, "largest_product": top,
+            "largest_product_share": by_product[top] / total if total > 0 else float("nan"),
+            "top_days": top_days_share(hourly["local_date"].to_numpy(), part.sum(axis=(1, 2))),
+            "assumptions": assumptions(cfg)}
