@@ -45,6 +45,28 @@ def real_store(shared_data, tmp_path_factory):
     return store
 
 
+@pytest.fixture(scope="session")
+def real_hourly_all(real_store):
+    """The case study's joined hourly table of the whole real store (AS prices, BTC, difficulty, DAM)."""
+    from gridminer.casestudy.inputs import ReproduceConfig, load_inputs
+    from gridminer.casestudy.market import assemble_hourly
+
+    frames, info = load_inputs(ReproduceConfig(store=str(real_store), fetch=False))
+    assert not info["synthetic"]
+    return assemble_hourly(frames["ercot_as_prices"], btc_price=frames.get("btc_price"),
+                           btc_difficulty=frames.get("btc_difficulty"), dam_spp=frames.get("ercot_dam_spp"))
+
+
+@pytest.fixture
+def store(tmp_path, shared_data):
+    """A new store holding one real file, ERCOT's DAM AS prices of 2025 (tests may change it)."""
+    from gridminer import data
+
+    s = tmp_path / "store"
+    data.import_paths([shared_data / "ercot/as_prices/DAMASMCPC_2025.csv"], store=s)
+    return s
+
+
 def pytest_sessionfinish(session, exitstatus):
     """End any worker process a test left behind, so the run exits when the tests are done."""
     import multiprocessing

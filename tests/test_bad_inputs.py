@@ -21,11 +21,13 @@ def fingerprint(store: Path) -> dict:
             for p in sorted(store.rglob("*")) if p.is_file() and p.name != ".lock"}
 
 
-@pytest.fixture
-def store(tmp_path, shared_data):
-    s = tmp_path / "store"
-    data.import_paths([shared_data / "ercot/as_prices/DAMASMCPC_2025.csv"], store=s)
-    return s
+def edited(tmp_path, raw: bytes, name: str, index: int, edit) -> Path:
+    """``raw`` with line ``index`` (0-based) replaced by ``edit(line)``, written to ``tmp_path/name``."""
+    lines = raw.splitlines(keepends=True)
+    lines[index] = edit(lines[index])
+    p = tmp_path / name
+    p.write_bytes(b"".join(lines))
+    return p
 
 
 @pytest.fixture(scope="module")
@@ -52,19 +54,14 @@ def test_truncated_download_is_refused_not_stored(store, tmp_path, raw2022):
 
 
 def test_short_row_in_the_middle_is_refused(store, tmp_path, raw2022):
-    lines = raw2022.splitlines(keepends=True)
-    lines[99] = b",".join(lines[99].split(b",")[:5]) + b"\n"  # RRS and NSPIN gone
-    p = tmp_path / "short.csv"
-    p.write_bytes(b"".join(lines))
+    # RRS and NSPIN gone
+    p = edited(tmp_path, raw2022, "short.csv", 99, lambda ln: b",".join(ln.split(b",")[:5]) + b"\n")
     refused(store, p, r"line 100: row has 5 field\(s\); the header \(line 1\) has 7$")
 
 
 def test_extra_field_is_refused(store, tmp_path, raw2022):
     # one field too many made pandas take the first column as the index and shift every value
-    lines = raw2022.splitlines(keepends=True)
-    lines[9] = lines[9].rstrip(b"\n") + b",12.5\n"
-    p = tmp_path / "extra.csv"
-    p.write_bytes(b"".join(lines))
+    p = edited(tmp_path, raw2022, "extra.csv", 9, lambda ln: ln.rstrip(b"\n") + b",12.5\n")
     refused(store, p, r"line 10: row has 8 field\(s\); the header \(line 1\) has 7")
 
 
@@ -95,10 +92,7 @@ def test_ten_mb_header_line_does_not_abort(store, tmp_path):
 
 
 def test_long_line_is_refused(store, tmp_path, raw2022):
-    lines = raw2022.splitlines(keepends=True)
-    lines[5] = lines[5][:30] + b"9" * 2_000_000 + lines[5][30:]
-    p = tmp_path / "longline.csv"
-    p.write_bytes(b"".join(lines))
+    p = edited(tmp_path, raw2022, "longline.csv", 5, lambda ln: ln[:30] + b"9" * 2_000_000 + ln[30:])
     refused(store, p, r"line 6: line is longer than 1 MB")
 
 
@@ -116,18 +110,12 @@ def test_huge_invalid_field_is_echoed_elided(store, tmp_path, raw2022):
 # ------------------------------------------------------------------ 6. encodings, header names
 def test_latin1_byte_far_down_names_encoding_and_line(store, tmp_path, raw2022):
     # the sniff read only the first 64 KB: a bad byte on line 11 was "unknown format"
-    lines = raw2022.splitlines(keepends=True)
-    lines[10] = lines[10].replace(b"N", b"N\xe9", 1)
-    p = tmp_path / "latin1.csv"
-    p.write_bytes(b"".join(lines))
+    p = edited(tmp_path, raw2022, "latin1.csv", 10, lambda ln: ln.replace(b"N", b"N\xe9", 1))
     refused(store, p, r"not UTF-8: byte 0xE9 at line 11 \(looks like Latin-1/Windows-1252\); re-save the file as UTF-8")
 
 
 def test_latin1_byte_beyond_64_kb(store, tmp_path, raw2022):
-    lines = raw2022.splitlines(keepends=True)
-    lines[3000] = lines[3000].replace(b"N", b"\xe9", 1)
-    p = tmp_path / "latin1b.csv"
-    p.write_bytes(b"".join(lines))
+    p = edited(tmp_path, raw2022, "latin1b.csv", 3000, lambda ln: ln.replace(b"N", b"\xe9", 1))
     refused(store, p, r"not UTF-8: byte 0xE9 at line 3001")
 
 
@@ -156,10 +144,7 @@ def _save(p: Path, b: bytes) -> Path:
 
 def test_repeated_header_name_shown_as_written(store, tmp_path, raw2022):
     # pandas renamed the second one to 'REGUP .1'
-    lines = raw2022.splitlines(keepends=True)
-    lines[0] = lines[0].replace(b"NSPIN", b"REGUP ")
-    p = tmp_path / "dup.csv"
-    p.write_bytes(b"".join(lines))
+    p = edited(tmp_path, raw2022, "dup.csv", 0, lambda ln: ln.replace(b"NSPIN", b"REGUP "))
     err = refused(store, p, r"header names column 'REGUP' twice \(columns 5 and 7\)")
     assert ".1" not in str(err)
 
@@ -247,10 +232,7 @@ def test_year_3025_is_a_row_error_not_a_crash(store, tmp_path, raw2022):
 
 
 def test_nul_byte_is_named_with_its_line(store, tmp_path, raw2022):
-    lines = raw2022.splitlines(keepends=True)
-    lines[40] = lines[40].replace(b",", b",\x00", 1)
-    p = tmp_path / "nul.csv"
-    p.write_bytes(b"".join(lines))
+    p = edited(tmp_path, raw2022, "nul.csv", 40, lambda ln: ln.replace(b",", b",\x00", 1))
     refused(store, p, r"line 41: NUL byte \(0x00\) at line 41: binary data")
 
 

@@ -12,20 +12,16 @@ import pytest
 
 from gridminer.casestudy import paper
 from gridminer.casestudy.deployment import deployment_rates
-from gridminer.casestudy.market import assemble_hourly, select_period
-from gridminer.casestudy.reproduce import ReproduceConfig, load_inputs
+from gridminer.casestudy.market import select_period
+from gridminer.casestudy.reproduce import ReproduceConfig
 from gridminer.casestudy.strategies import STRATEGIES, _candidates, backtest
 from gridminer.casestudy.sweeps import sweep
 from gridminer.casestudy.worth import Economics, choice_grid, expected_worth
 
 
 @pytest.fixture(scope="module")
-def real_all(real_store):
-    frames, info = load_inputs(ReproduceConfig(store=str(real_store), fetch=False))
-    assert not info["synthetic"]
-    h = assemble_hourly(frames["ercot_as_prices"], btc_price=frames.get("btc_price"),
-                        btc_difficulty=frames.get("btc_difficulty"), dam_spp=frames.get("ercot_dam_spp"))
-    return h
+def real_all(real_hourly_all):
+    return real_hourly_all
 
 
 @pytest.fixture(scope="module")
@@ -107,7 +103,7 @@ def test_six_million_per_year_for_10_mw_both_readings(real, dep):
     """Paper: "for an average cleared Reg-Up capacity of 10 MW, a mining facility can net over
     $6M/yr". Per 10 MW of facility capacity: $5.80M (does not hold); per 10 MW actually cleared
     (about half the hours are 'neither'): $11.66M (holds). Review #4."""
-    from gridminer.casestudy.reproduce import ReproduceConfig, _findings
+    from gridminer.casestudy.reproduce import _findings
 
     r = sweep(real, dep, [np.nan], [150.0], [50.0])
     sw = {"historical_btc_avg_profit_usd_per_mw_h": float(r.avg_profit_usd_per_mw_h.ravel()[0]),

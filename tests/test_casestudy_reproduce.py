@@ -191,6 +191,14 @@ def test_config_file_is_validated_and_round_trips(tmp_path):
     bad.write_text('demo = true\nelectricity_source = "rtm"\n')
     res = CliRunner().invoke(app, ["reproduce", "--config", str(bad), "--out", str(tmp_path / "o")])
     assert res.exit_code == 2 and "electricity_source" in " ".join(res.output.split())
+    for text, msg in (('start = "2022-13-01"', "start: Value error, expected an operating day YYYY-MM-DD (Central time), "
+                                               "got '2022-13-01'"),
+                      ('start = "2022-01-01T05:00"', "expected an operating day YYYY-MM-DD"),
+                      ('start = "2022-06-01"\nend = "2022-01-01"', "the analysis span 2022-06-01..2022-01-01 is empty")):
+        bad.write_text(f"demo = true\n{text}\n")
+        res = CliRunner().invoke(app, ["reproduce", "--config", str(bad), "--out", str(tmp_path / "o")])
+        assert res.exit_code == 2 and msg in " ".join(res.output.split()), res.output
+        assert not (tmp_path / "o").exists()
     res = CliRunner().invoke(app, ["reproduce", "--data", str(tmp_path / "nope"), "--store", str(tmp_path / "s"),
                                    "--out", str(tmp_path / "o"), "--quiet"])
     assert res.exit_code == 2 and "no such folder" in " ".join(res.output.split())

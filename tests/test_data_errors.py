@@ -20,13 +20,6 @@ def _fingerprint(store: Path) -> dict:
     }
 
 
-@pytest.fixture
-def store(tmp_path, shared_data):
-    s = tmp_path / "store"
-    data.import_paths([shared_data / "ercot/as_prices/DAMASMCPC_2025.csv"], store=s)
-    return s
-
-
 @pytest.fixture(scope="module")
 def csv2022(shared_data):
     return (shared_data / "ercot/as_prices/DAMASMCPC_2022.csv").read_text().splitlines(keepends=True)

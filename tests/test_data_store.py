@@ -7,6 +7,7 @@ import sys
 import time
 import zipfile
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -222,6 +223,23 @@ def test_later_file_wins_within_a_rank(tmp_path, f2025):
     data.import_paths([a], store=s)
     data.import_paths([b], store=s)
     assert _he01_regup(s) == (4.0, str(b))
+
+
+def test_daily_on_hours_day_lag_and_gaps():
+    daily = pd.Series([100.0, 110.0, 130.0], index=pd.to_datetime(["2023-01-01", "2023-01-02", "2023-01-04"]))
+    hours = pd.date_range("2023-01-02T04:00Z", periods=4, freq="h")  # 22:00..01:00 CST on Jan 1/2: UTC day Jan 2
+    np.testing.assert_array_equal(data.daily_on_hours(daily, hours), [110.0] * 4)
+    # the operating day of 04:00-05:59 UTC is Jan 1 (Central), of 06:00 onwards Jan 2
+    np.testing.assert_array_equal(data.daily_on_hours(daily, hours, day="operating"), [100.0, 100.0, 110.0, 110.0])
+    # known at the day-ahead offer of operating day d: UTC day d - 2 (none before the record)
+    assert np.isnan(data.daily_on_hours(daily, hours, day="operating", lag_days=2)).all()
+    gap = pd.date_range("2023-01-03T12:00Z", periods=1, freq="h")
+    assert np.isnan(data.daily_on_hours(daily, gap))[0]  # Jan 3 is missing: NaN unless asked
+    assert data.daily_on_hours(daily, gap, carry_gaps=True)[0] == 110.0
+    late = pd.date_range("2023-01-05T12:00Z", periods=1, freq="h")
+    assert np.isnan(data.daily_on_hours(daily, late, carry_gaps=True))[0]  # never past the last day
+    with pytest.raises(ValueError, match="day"):
+        data.daily_on_hours(daily, hours, day="local")
 
 
 def test_btc_price_hourly_previous_close_has_no_look_ahead(tmp_path):

@@ -68,3 +68,15 @@ def test_unknown_names_still_raise_attribute_error():
         gridminer.data.nope  # noqa: B018
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
         gridminer.dispatch.nope  # noqa: B018
+
+
+def test_figure_functions_take_the_btc_price_usd_name():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from gridminer.casestudy import figures as F
+
+    x = np.array([20000.0, 40000.0])
+    with pytest.warns(DeprecationWarning, match="'btc_usd' is deprecated, use 'btc_price_usd'"):
+        fig = F.profit_per_btc(btc_usd=x, curves={"150 MWh/BTC": np.array([1.0, 3.0])}, title="t")
+    assert fig.axes[0].lines[0].get_xdata().tolist() == [20.0, 40.0]  # [k$/BTC]

@@ -13,8 +13,7 @@ import pytest
 
 from gridminer import products as PR
 from gridminer.casestudy.deployment import deployment_rates
-from gridminer.casestudy.market import assemble_hourly, select_period
-from gridminer.casestudy.reproduce import ReproduceConfig, load_inputs
+from gridminer.casestudy.market import select_period
 from gridminer.casestudy.strategies import backtest, realised_worth
 from gridminer.casestudy.worth import Economics, expected_worth
 
@@ -23,12 +22,8 @@ TWO = ["REGUP", "REGDN"]
 
 
 @pytest.fixture(scope="module")
-def case(real_store):
-    frames, info = load_inputs(ReproduceConfig(store=str(real_store), fetch=False))
-    assert not info["synthetic"]
-    h = assemble_hourly(frames["ercot_as_prices"], btc_price=frames.get("btc_price"),
-                        btc_difficulty=frames.get("btc_difficulty"), dam_spp=frames.get("ercot_dam_spp"))
-    real = select_period(h, "2019-01-01", "2023-01-01")
+def case(real_hourly_all):
+    real = select_period(real_hourly_all, "2019-01-01", "2023-01-01")
     dep = deployment_rates(real)
     econ = Economics()
     bt = backtest(real, econ, dep, capacity_mw=CAP_MW,

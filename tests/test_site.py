@@ -125,6 +125,8 @@ def test_price_impact_never_pays_more_than_price_taking():
     a = taker.participation["month_hour_out_of_sample"].sum()
     b = moved.participation["month_hour_out_of_sample"].sum()
     assert b < a and texts and "elasticity" in texts[0]
+    named = {t.split(":", 1)[0] for t in texts}  # every offered product's assumption is stated, not only the first
+    assert len(named) >= 3 and all(n.startswith("Price impact (") for n in named)
     with pytest.raises(ValueError, match="--price-impact"):
         price_impact_function("curves")
 

@@ -23,6 +23,7 @@ import pandas as pd
 from matplotlib.colors import ListedColormap
 from matplotlib.patches import Patch
 
+from gridminer._deprecation import renamed_kwargs
 from gridminer.data.outputs import save_figure
 
 __all__ = [
@@ -334,19 +335,21 @@ def choices_btc_scenarios(grids: dict[str, pd.DataFrame], btc_monthly: pd.Series
 
 
 @_styled
-def profit_per_btc(btc_usd: np.ndarray, curves: dict[str, np.ndarray], *, title: str, note: str = "", synthetic: bool = False):
+@renamed_kwargs(btc_usd="btc_price_usd")
+def profit_per_btc(btc_price_usd: np.ndarray, curves: dict[str, np.ndarray], *, title: str, note: str = "",
+                   synthetic: bool = False):
     """Figs. profit_per_BTC_and_energy / _and_electricity_price: average profit vs BTC price.
 
     Parameters
     ----------
-    btc_usd : array
-        BTC prices [$/BTC].
+    btc_price_usd : array
+        BTC prices [$/BTC] (``btc_usd``: deprecated name).
     curves : dict
         Scenario label -> average profit per MW per hour at each BTC price [$/MW-h].
     """
     fig, ax = _figure(7.0, 3.4)
     for i, (label, y) in enumerate(curves.items()):
-        ax.plot(np.asarray(btc_usd) / 1000, y, "-o", ms=2.5, color=_PALETTE[i % len(_PALETTE)], label=_t(label))
+        ax.plot(np.asarray(btc_price_usd) / 1000, y, "-o", ms=2.5, color=_PALETTE[i % len(_PALETTE)], label=_t(label))
     ax.set_xlabel(_t("Bitcoin price [k$/BTC]"))
     ax.set_ylabel(_t("Average profit [$/MW per hour]"))
     ax.set_title(_t(title))
@@ -403,12 +406,13 @@ def cumulative_profit(cum: pd.DataFrame, labels: dict[str, str], *, note: str = 
 
 
 @_styled
-def storm_sweep(btc_usd, with_storm, without_storm, by_year: dict, *, note: str = "", synthetic: bool = False):
+@renamed_kwargs(btc_usd="btc_price_usd")
+def storm_sweep(btc_price_usd, with_storm, without_storm, by_year: dict, *, note: str = "", synthetic: bool = False):
     """New figure: average profit vs BTC price with and without Winter Storm Uri, and year by year.
 
     Parameters
     ----------
-    btc_usd : array
+    btc_price_usd : array
         BTC prices [$/BTC].
     with_storm, without_storm : array
         Average profit of the in-sample month-hour rule [$/MW per hour] per BTC price.
@@ -416,7 +420,7 @@ def storm_sweep(btc_usd, with_storm, without_storm, by_year: dict, *, note: str 
         Year -> the same curve for that year alone.
     """
     fig, ax = _figure(7.0, 3.6)
-    x = np.asarray(btc_usd) / 1000
+    x = np.asarray(btc_price_usd) / 1000
     ax.plot(x, with_storm, "-o", ms=2.5, color="#222222", lw=1.6, label="whole span")
     ax.plot(x, without_storm, "--o", ms=2.5, color="#b22222", lw=1.6, label="without Uri (2021-02-14..19)")
     for i, (y, v) in enumerate(by_year.items()):

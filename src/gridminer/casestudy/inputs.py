@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 
 from gridminer.config import Config
 
@@ -97,6 +97,30 @@ class ReproduceConfig(Config):
         if v not in ("trailing_days", "same_month_previous_year"):
             raise ValueError("must be 'trailing_days' or 'same_month_previous_year'")
         return v
+
+    @field_validator("start", "end", "split", "example_start", "example_end")
+    @classmethod
+    def _operating_day(cls, v, info):
+        """Spans are whole ERCOT operating days (Central time): a bare ISO date, parsed as
+        everywhere else in gridminer (:func:`gridminer.data.timestamps.market_time_utc`)."""
+        import datetime
+
+        from gridminer.data.timestamps import market_time_utc
+
+        try:
+            day = datetime.date.fromisoformat(str(v).strip())
+        except ValueError:
+            raise ValueError(f"expected an operating day YYYY-MM-DD (Central time), got {v!r}") from None
+        market_time_utc(day.isoformat(), info.field_name)
+        return day.isoformat()
+
+    @model_validator(mode="after")
+    def _span_order(self):
+        if self.end <= self.start:
+            raise ValueError(f"end: the analysis span {self.start}..{self.end} is empty (end is exclusive)")
+        if self.example_end <= self.example_start:
+            raise ValueError(f"example_end: the example span {self.example_start}..{self.example_end} is empty")
+        return self
 
     @field_validator("deployment")
     @classmethod

@@ -32,6 +32,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from gridminer.data.derived import daily_on_hours
 from gridminer.data.timestamps import MARKET_TZ
 
 __all__ = ["LOCAL_TZ", "PRODUCTS", "assemble_hourly", "day_hour_matrix", "local_keys", "select_period", "span_of"]
@@ -160,7 +161,6 @@ def assemble_hourly(
     else:
         out["dam_usd_per_mwh"] = np.nan
 
-    utc_day = idx.tz_convert("UTC").tz_localize(None).normalize()
     for frame, name, value, col in (
         (btc_price, "btc_price", "price_usd", "btc_price_usd"),
         (btc_difficulty, "btc_difficulty", "difficulty", "difficulty"),
@@ -169,11 +169,9 @@ def assemble_hourly(
             daily = _daily(frame, name, value)
             # gaps inside the record are carried forward (e.g. 2025-04-08 of the BTC file); nothing
             # is extrapolated past the last stored day
-            full = daily.reindex(pd.date_range(daily.index[0], daily.index[-1], freq="D")).ffill()
-            out[col] = full.reindex(utc_day).to_numpy()
+            out[col] = daily_on_hours(daily, idx, carry_gaps=True)
             # known at the day-ahead offer (10:00 CT on d - 1): the value of UTC day d - 2
-            op_day = pd.DatetimeIndex(idx.tz_convert(LOCAL_TZ).tz_localize(None).normalize())
-            out[_KNOWN[col]] = full.reindex(op_day - pd.Timedelta(days=2)).to_numpy()
+            out[_KNOWN[col]] = daily_on_hours(daily, idx, day="operating", lag_days=2, carry_gaps=True)
         else:
             out[col] = np.nan
             out[_KNOWN[col]] = np.nan

@@ -37,7 +37,7 @@ from __future__ import annotations
 from gridminer._deprecation import moved_names
 from gridminer.data._common import DataFormatError
 from gridminer.data.asof import network_as_of, value_as_of
-from gridminer.data.derived import btc_difficulty_daily, btc_difficulty_hourly, btc_price_hourly
+from gridminer.data.derived import btc_difficulty_daily, btc_difficulty_hourly, btc_price_hourly, daily_on_hours
 from gridminer.data.pipeline import SERIES, fetch, import_paths, load, status
 from gridminer.data.store import ImportReport, store_path
 
@@ -48,6 +48,7 @@ __all__ = [
     "btc_difficulty_daily",
     "btc_difficulty_hourly",
     "btc_price_hourly",
+    "daily_on_hours",
     "fetch",
     "import_paths",
     "load",

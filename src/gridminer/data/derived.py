@@ -1,6 +1,9 @@
 """Hourly series derived from the stored daily Bitcoin series (price, difficulty).
 
-Gaps are reported, never filled; the choice of fill (and its look-ahead) is the caller's.
+:func:`daily_on_hours` is the one builder that puts a daily series on hours (pure; every hourly
+BTC price or difficulty of the package goes through it). Gaps are left as NaN unless the
+caller asks for ``carry_gaps`` (the case study does, for one-day holes in the BTC file such as
+2025-04-08); the choice of day (UTC or operating day), lag and fill is the caller's.
 """
 
 from __future__ import annotations
@@ -9,6 +12,48 @@ import numpy as np
 import pandas as pd
 
 from gridminer.data.pipeline import _ts, load
+
+
+def daily_on_hours(daily: pd.Series, hours_utc: pd.DatetimeIndex, *, day: str = "utc", lag_days: int = 0,
+                   carry_gaps: bool = False) -> np.ndarray:
+    """The value of a daily series on each hour.
+
+    Parameters
+    ----------
+    daily : pandas.Series
+        Values indexed by day: naive dates, or tz-aware midnights (converted to UTC dates; the
+        Bitcoin series are UTC days), sorted, unique.
+    hours_utc : DatetimeIndex
+        Hour starts, tz-aware.
+    day : {"utc", "operating"}
+        Which day of an hour is looked up: its UTC day, or its ERCOT operating day
+        (America/Chicago date).
+    lag_days : int
+        Look up that day minus ``lag_days`` (1 = yesterday's close; 2 = what is known at the
+        day-ahead offer deadline of operating day d, 10:00 CT on d − 1: UTC day d − 2).
+    carry_gaps : bool
+        Carry the last value forward over days missing *inside* the record; never past its
+        last day and never before its first (those hours stay NaN).
+
+    Returns
+    -------
+    numpy.ndarray
+        float, one value per hour; NaN where the day has no value.
+    """
+    from gridminer._validation import check_choice
+    from gridminer.data.timestamps import MARKET_TZ
+
+    check_choice("day", day, ("utc", "operating"))
+    hours = pd.DatetimeIndex(hours_utc)
+    local = hours.tz_convert("UTC" if day == "utc" else MARKET_TZ)
+    days = pd.DatetimeIndex(local.tz_localize(None).normalize()) - pd.Timedelta(days=int(lag_days))
+    di = pd.DatetimeIndex(daily.index)
+    if di.tz is not None:
+        di = di.tz_convert("UTC").tz_localize(None)
+    s = pd.Series(np.asarray(daily, dtype=float), index=di)
+    if carry_gaps and len(s):
+        s = s.reindex(pd.date_range(s.index[0], s.index[-1], freq="D")).ffill()
+    return s.reindex(days).to_numpy(dtype=float)
 
 
 def _hours(start, end) -> pd.DatetimeIndex:
@@ -51,8 +96,8 @@ def btc_price_hourly(start, end, method: str = "hold", store=None) -> pd.DataFra
     days = hours.floor("D")
     px = load("btc_price", days.min() - pd.Timedelta(days=1), days.max() + pd.Timedelta(days=1), store=store)
     close = pd.Series(px["price_usd"].to_numpy(), index=pd.DatetimeIndex(px["date"]))
-    today = close.reindex(days).to_numpy()
-    yday = close.reindex(days - pd.Timedelta(days=1)).to_numpy()
+    today = daily_on_hours(close, hours)
+    yday = daily_on_hours(close, hours, lag_days=1)
     if method == "hold":
         price = today
     elif method == "previous_close":

@@ -57,48 +57,26 @@ With REGUP and REGDN only, one class and no caps the result equals
 :func:`gridminer.participation.decide` bit for bit.
 """
 
-from gridminer.products.allocation import (
-    Allocation,
-    Settlement,
-    best_product,
-    decide_and_settle,
-    net_reward_usd,
-    offer_curve,
-    optimal_allocation,
-    optimal_allocation_from_prices,
-    worths,
-)
-from gridminer.products.catalogue import (
-    CATALOGUE,
-    PRODUCT_CODES,
-    Deliverability,
-    Product,
-    availability,
-    catalogue,
-    deliverability,
-    deployment_rates,
-    directions,
-    get_product,
-)
+from gridminer.products import allocation as _allocation
+from gridminer.products import catalogue as _catalogue
+from gridminer.products.allocation import Allocation as Allocation
+from gridminer.products.allocation import Settlement as Settlement
+from gridminer.products.allocation import best_product as best_product
+from gridminer.products.allocation import decide_and_settle as decide_and_settle
+from gridminer.products.allocation import net_reward_usd as net_reward_usd
+from gridminer.products.allocation import offer_curve as offer_curve
+from gridminer.products.allocation import optimal_allocation as optimal_allocation
+from gridminer.products.allocation import optimal_allocation_from_prices as optimal_allocation_from_prices
+from gridminer.products.allocation import worths as worths
+from gridminer.products.catalogue import CATALOGUE as CATALOGUE
+from gridminer.products.catalogue import PRODUCT_CODES as PRODUCT_CODES
+from gridminer.products.catalogue import Deliverability as Deliverability
+from gridminer.products.catalogue import Product as Product
+from gridminer.products.catalogue import availability as availability
+from gridminer.products.catalogue import catalogue as catalogue
+from gridminer.products.catalogue import deliverability as deliverability
+from gridminer.products.catalogue import deployment_rates as deployment_rates
+from gridminer.products.catalogue import directions as directions
+from gridminer.products.catalogue import get_product as get_product
 
-__all__ = [
-    "PRODUCT_CODES",
-    "Product",
-    "CATALOGUE",
-    "catalogue",
-    "get_product",
-    "directions",
-    "Deliverability",
-    "deliverability",
-    "availability",
-    "deployment_rates",
-    "worths",
-    "best_product",
-    "Allocation",
-    "optimal_allocation",
-    "optimal_allocation_from_prices",
-    "net_reward_usd",
-    "Settlement",
-    "decide_and_settle",
-    "offer_curve",
-]
+__all__ = [*_catalogue.__all__, *_allocation.__all__]

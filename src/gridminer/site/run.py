@@ -193,8 +193,9 @@ def run_backtest(cfg: SiteConfig, start, end, out=None, *, strategies=None, stor
                          f"participation profit, the best day ({r['best_day']}) {r['best_day_share']:.0%}: the result rests on a few "
                          "extreme days")
     assume = assumptions(cfg)
-    if impact is not None:
-        assume.append("price impact: " + (impact_texts[0] if impact_texts and impact_texts[0] else price_impact))
+    if impact is not None:  # one sentence per product (each names its product; the last strategy's hour counts)
+        said = {t.split(":", 1)[0]: t for t in impact_texts if t}
+        assume += list(said.values()) or [f"price impact: {price_impact}"]
     results = {"site": cfg.name, "span": span, "assumptions": assume, "notes": notes,
                "classes": prep.classes, "products": list(prep.products),
                "deliverable_mw": dict(zip(prep.products, prep.cap_mw.tolist())),
