@@ -131,6 +131,20 @@ def test_price_impact_never_pays_more_than_price_taking():
         price_impact_function("curves")
 
 
+def test_uncleared_part_of_an_offer_keeps_mining():
+    cfg = _cfg()
+    h = _hourly(cfg, days=50)
+    s = "month_hour_out_of_sample"
+    taker = backtest(cfg, h, [s])
+    half = backtest(cfg, h, [s], price_impact=lambda prod, mw, price: (price, np.full(len(price), 0.5)))
+    # the price is unchanged and half of every offer clears: half the worth (price and the cost of
+    # deployment / curtailment alike), the other half mines as if not offered
+    np.testing.assert_allclose(half.participation[s], 0.5 * taker.participation[s], rtol=1e-12, atol=1e-9)
+    np.testing.assert_array_equal(half.mining[s], taker.mining[s])
+    same = backtest(cfg, h, [s], price_impact=lambda prod, mw, price: price)  # the price alone: all clears
+    np.testing.assert_allclose(same.participation[s], taker.participation[s], rtol=1e-12)
+
+
 def test_site_ensemble_tasks_serial_equal_parallel_and_the_batch_kernel(tmp_path):
     from gridminer.studies import StudyStore, run_study
     from gridminer.studies import ensembles as E

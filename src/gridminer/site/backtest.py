@@ -221,8 +221,9 @@ def backtest(cfg: SiteConfig, hourly: pd.DataFrame, strategies=None, *, prepared
     strategies : sequence of str, optional
         From :data:`gridminer.site.engine.STRATEGIES`.
     price_impact : callable, optional
-        ``f(product, offered_mw (H,), price (H,)) -> paid price (H,)`` [$/MW]: the site's offer
-        moves the price it is paid (:func:`gridminer.site.run.price_impact_function`).
+        ``f(product, offered_mw (H,), price (H,)) -> (price (H,) [$/MW], cleared share (H,) [-])``
+        (or the price alone): the site's offer moves the price it is paid and may clear only in
+        part; the uncleared MW keep mining (:func:`gridminer.site.run.price_impact_function`).
     """
     strategies = tuple(strategies or STRATEGIES)
     for s in strategies:
@@ -242,11 +243,20 @@ def backtest(cfg: SiteConfig, hourly: pd.DataFrame, strategies=None, *, prepared
 
 
 def _impacted_worths(p: Prepared, c: np.ndarray, impact) -> np.ndarray:
-    """Realised worths with each product's price replaced by the price paid with the site in the stack."""
+    """Realised worths per offered MW with the site in the stack [$/MW].
+
+    ``impact`` returns the clearing price with the site's offer and the share of the offer that
+    clears (or the price alone: all of it clears). A cleared MW earns the new price and bears
+    its deployment / curtailment term ρ·e (w − π); an uncleared MW keeps mining, worth 0 over the
+    mining baseline. So the worth of an offered MW is share · (π_new + w − π).
+    """
     w = p.w_real.copy()
     for j, prod in enumerate(p.products):
         price = p.hourly[f"{prod.lower()}_usd_per_mw"].to_numpy(float)
-        paid = np.asarray(impact(prod, c[:, :, j].sum(axis=1), price), float)
-        w[:, :, j] += (paid - price)[:, None]
+        r = impact(prod, c[:, :, j].sum(axis=1), price)
+        new, share = (r if isinstance(r, tuple) else (r, 1.0))
+        new = np.asarray(new, float)
+        share = np.broadcast_to(np.asarray(share, float), new.shape)
+        w[:, :, j] = share[:, None] * (w[:, :, j] + (new - price)[:, None])
     return w
 

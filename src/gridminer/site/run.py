@@ -133,7 +133,7 @@ def assumptions(cfg: SiteConfig) -> list[str]:
 
 
 def price_impact_function(spec: str | None):
-    """``--price-impact`` option -> ``f(product, offered_mw, price) -> paid price`` (None: price-taker).
+    """``--price-impact`` option -> ``f(product, offered_mw, price) -> (price, cleared share)`` (None: price-taker).
 
     ``spec`` is ``"elasticity"`` or ``"elasticity:K"`` (inverse supply elasticity K of the other
     sellers, :func:`gridminer.clearing.price_with_site_offer`'s documented default without offer
@@ -157,15 +157,17 @@ def price_impact_function(spec: str | None):
     texts = []
 
     def f(product, offered_mw, price):
+        """(clearing price with the site's offer [$/MW], share of the offer cleared [-]) per hour."""
         ok = ~np.isnan(price)
         paid = np.array(price, float)
+        share = np.ones(len(paid))
         if ok.any():
-            r = clearing.price_with_site_offer(np.asarray(offered_mw)[ok], product=product,
-                                               observed_price_usd_per_mw=price[ok], **kw)
-            paid[ok] = np.asarray(r.price_usd_per_mw, float) * np.where(np.asarray(offered_mw)[ok] > 0,
-                                                                         np.asarray(r.site_cleared_mw) / np.maximum(np.asarray(offered_mw)[ok], 1e-300), 1.0)
+            off = np.asarray(offered_mw, float)[ok]
+            r = clearing.price_with_site_offer(off, product=product, observed_price_usd_per_mw=price[ok], **kw)
+            paid[ok] = np.asarray(r.price_usd_per_mw, float)
+            share[ok] = np.where(off > 0, np.asarray(r.site_cleared_mw, float) / np.maximum(off, 1e-300), 1.0)
             texts.append(getattr(r, "assumption", ""))
-        return paid
+        return paid, share
 
     return f, texts
 
