@@ -265,4 +265,9 @@ def test_since_the_paper_every_product_through_the_site_engine(state):
     assert rule["2023"]["ECRS_usd"] > 4 * rule["2024"]["ECRS_usd"] > 0  # 2023: from June 10 only
     assert rule["2023"]["ECRS_usd"] > 10 * abs(rule["2023"]["REGUP_usd"])
     assert 0 < se["top_days"]["top_1pct_share"] < 1
-    assert "every product a Load Resource can sell" in state.results["since_paper"]["verdict"]
+    assert se["partial_years"] == ["2026"]  # data to 2026-10-25
+    v26 = rule["2026"]
+    assert se["annualised_participation_usd_by_year"]["2026"] == pytest.approx(v26["participation_usd"] * 8760 / v26["hours"])
+    assert se["annualised_participation_usd_by_year"]["2024"] == pytest.approx(rule["2024"]["participation_usd"])
+    verdict = state.results["since_paper"]["verdict"]
+    assert "every product a Load Resource can sell" in verdict and "(annualised from data to 2026-10-25)" in verdict

@@ -131,6 +131,18 @@ def test_price_impact_never_pays_more_than_price_taking():
         price_impact_function("curves")
 
 
+def test_a_scenario_without_randomness_is_the_backtest():
+    cfg = _cfg()
+    h = _hourly(cfg, days=45)
+    n_days = int((h["local_date"].max() - h["local_date"].min()).days) + 1
+    kw = {"btc_vol_per_day": 0.0, "fee_share": (0.03, 0.03), "deployment_up": (-0.16, -0.16), "deployment_dn": (0.25, 0.25)}
+    d = scenario_draw(0, n_days, seed=1, **kw)
+    want = float(backtest(cfg, h, ["month_hour_out_of_sample"]).total_usd("month_hour_out_of_sample").sum())
+    # the first two days too: their known BTC factor is the walk's start, 1
+    assert run_scenario(cfg, h, scenario_params(h, d))["total_usd"] == pytest.approx(want, rel=1e-12)
+    assert ensemble_batch(prepare(cfg, h), draw_scenarios(1, n_days, seed=1, **kw))[0] == pytest.approx(want, rel=1e-12)
+
+
 def test_uncleared_part_of_an_offer_keeps_mining():
     cfg = _cfg()
     h = _hourly(cfg, days=50)

@@ -207,6 +207,17 @@ def test_local_pool_results_equal_serial_for_each_start_method(tmp_path, monkeyp
     pd.testing.assert_frame_equal(_frame(tmp_path / "serial", "seeded"), _frame(tmp_path / "procs", "seeded"))
 
 
+def test_bad_start_method_or_workers_are_refused_before_the_directory_exists(tmp_path, monkeypatch):
+    tasks = [Task(seeded, {"n": 1})]
+    monkeypatch.setenv("GRIDMINER_MP_START", "threads")
+    with pytest.raises(ValueError, match="GRIDMINER_MP_START: expected fork, spawn or forkserver"):
+        run_study(tasks, tmp_path / "a", study="seeded", context=0.0, progress=False)
+    monkeypatch.delenv("GRIDMINER_MP_START")
+    with pytest.raises(ValueError, match="--workers: expected a positive number, got 0"):
+        run_study(tasks, tmp_path / "a", study="seeded", context=0.0, workers=0, progress=False)
+    assert not (tmp_path / "a").exists()
+
+
 def test_start_method_forks_only_when_safe(monkeypatch):
     import threading
 

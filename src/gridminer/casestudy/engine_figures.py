@@ -128,9 +128,9 @@ def since_paper(sp: dict, *, synthetic: bool = False):
             a2.plot([int(y) for y in v], np.asarray(list(v.values())) / 1e6, ls, ms=3, label=_t(lab))
     se = sp.get("site_engine")
     if se:
-        v = se["per_year"]["month_hour_out_of_sample"]
-        a2.plot([int(y) for y in v], [v[y]["participation_usd"] / 1e6 for y in v], "-^", ms=3, color="#2e8b57",
-                label=_t("every product, site engine, out-of-sample: AS income net of displaced mining (last year partial)"))
+        v = se["annualised_participation_usd_by_year"]
+        a2.plot([int(y) for y in v], [v[y] / 1e6 for y in v], "-^", ms=3, color="#2e8b57",
+                label=_t("every product, site engine, out-of-sample: AS income net of displaced mining"))
     a2.axhline(6.0, color="k", lw=0.7, ls=":")
     yrs = sorted({int(y) for k in ("fixed_150_mwh_per_btc", "machine") if k in sp for y in sp[k]["annual_profit_10mw_usd_by_year"]})
     a2.set_xticks(yrs)

@@ -274,6 +274,9 @@ def _site_engine_table(se: dict | None) -> str:
         v = se["per_year"][s]
         rows += f"<tr><td><b>{_e(lab)}</b> [$]</td>" + "".join(
             f'<td class="num">{_usd(v[y]["participation_usd"])}</td>' for y in years) + "</tr>"
+    ann = se.get("annualised_participation_usd_by_year", {})
+    rows += "<tr><td>all products: out-of-sample rule, annualised [$/yr]</td>" + "".join(
+        f'<td class="num">{_usd(ann.get(y))}</td>' for y in years) + "</tr>"
     mine = se["per_year"]["mine_only"]
     rows += "<tr><td>mining only (no offers), net [$]</td>" + "".join(
         f'<td class="num">{_usd(mine[y]["total_usd"])}</td>' for y in years) + "</tr>"
@@ -281,7 +284,8 @@ def _site_engine_table(se: dict | None) -> str:
     share = td["top_1pct_share"]
     last = se["span"]["used"][1]
     return (f"<p><b>Every product, through the site engine</b> ({_e(se['site'])}; operating days "
-            f"{_e(se['span']['used'][0])} to {_e(last)}, Central time; the last year is partial, not annualised). "
+            f"{_e(se['span']['used'][0])} to {_e(last)}, Central time; sums over the hours of data, so a partial last "
+            "year is a part-year sum, except the annualised row). "
             "Participation P&amp;L is the ancillary income net of the mining it displaced. "
             + (f"The top {td['top_1pct_days']} days (1 %) carry {share:.0%} of the rule's participation P&amp;L; "
                f"the best day, {_e(td['best_day'])}, {td['best_day_share']:.0%}. " if share == share else "")

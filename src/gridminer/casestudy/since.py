@@ -108,10 +108,11 @@ def since_paper(hourly_all: pd.DataFrame, econ, *, start: str = "2023-01-01", ma
     se = out["site_engine"]
     every = ""
     if se:
-        oos = {y: v["participation_usd"] for y, v in se["per_year"]["month_hour_out_of_sample"].items()}
+        oos = se["annualised_participation_usd_by_year"]
         every = (" With every product a Load Resource can sell (the site engine: Reg-Up/Down, RRS, ECRS, Non-Spin; "
                  "out-of-sample rule), the same 10 MW would have added "
-                 + ", ".join(f"${v / 1e6:,.2f}M in {y}" for y, v in oos.items())
+                 + ", ".join(f"${v / 1e6:,.2f}M in {y}" + (f" (annualised from data to {se['span']['used'][1]})"
+                                                          if y in se["partial_years"] else "") for y, v in oos.items())
                  + f" over mining alone, {se['largest_product_share']:.0%} of it from {se['largest_product']}"
                  + (f"; the top 1 % of days carry {se['top_days']['top_1pct_share']:.0%} of it"
                     if np.isfinite(se["top_days"]["top_1pct_share"]) else "") + ".")
@@ -143,7 +144,10 @@ def site_since_paper(frames: dict, start: str = "2023-01-01", *, machine: tuple[
     -------
     dict or None
         ``site`` (its description), ``span`` (the site engine's span dict), ``products``,
-        ``per_year`` (``{strategy: {year: {total_usd, mining_usd, participation_usd, <PRODUCT>_usd}}}``),
+        ``per_year`` (``{strategy: {year: {total_usd, mining_usd, participation_usd, <PRODUCT>_usd, hours}}}``,
+        sums over the hours of data), ``annualised_participation_usd_by_year`` (the rule's
+        participation P&L scaled to the year's hours) and ``partial_years`` (years with data for
+        less than the whole year),
         ``top_days`` (share of the rule's participation P&L on the top 1 % of days),
         ``largest_product`` and its share, ``assumptions``; ``None`` when no operating day from
         ``start`` has the inputs.
@@ -161,7 +165,9 @@ def site_since_paper(frames: dict, start: str = "2023-01-01", *, machine: tuple[
     if not {"REGUP", "REGDN"} <= set(products):
         return None
     name, eff = machine
-    cls = {"name": name} if name in mining.machines() else {"efficiency_j_per_th": float(eff)}
+    table = mining.machines()
+    same = name in table.index and abs(float(table.loc[name, "efficiency_j_per_th"]) - float(eff)) < 1e-9
+    cls = {"name": name} if same else {"efficiency_j_per_th": float(eff)}
     cfg = SiteConfig.model_validate({
         "name": f"{capacity_mw:g} MW of {name}", "pue": 1.0, "machines": [{**cls, "mw": float(capacity_mw)}],
         "contract": {"kind": "flat", "flat_usd_per_mwh": float(electricity_usd_per_mwh)},
@@ -179,14 +185,20 @@ def site_since_paper(frames: dict, start: str = "2023-01-01", *, machine: tuple[
     bt = backtest(cfg, hourly, list(SITE_STRATEGIES))
     py = bt.per_year()
     cols = ["total_usd", "mining_usd", "participation_usd"] + [f"{p}_usd" for p in bt.prepared.products]
-    per_year = {s: {str(int(r["year"])): {c: float(r[c]) for c in cols} for _, r in g.iterrows()}
+    per_year = {s: {str(int(r["year"])): {**{c: float(r[c]) for c in cols}, "hours": int(r["hours"])} for _, r in g.iterrows()}
                 for s, g in py.groupby("strategy", sort=False)}
+    # a year with fewer hours of data than the year has (the last one) scaled to a full year
+    full = {y: int((pd.Timestamp(f"{int(y) + 1}-01-01") - pd.Timestamp(f"{y}-01-01")) / pd.Timedelta(hours=1)) for y in
+            per_year["month_hour_out_of_sample"]}
+    annual = {y: v["participation_usd"] * full[y] / v["hours"] for y, v in per_year["month_hour_out_of_sample"].items()}
+    partial = [y for y, v in per_year["month_hour_out_of_sample"].items() if v["hours"] < full[y] - 25]
     rule = "month_hour_out_of_sample"
     part = bt.participation[rule]
     by_product = {p: float(part[:, :, j].sum()) for j, p in enumerate(bt.prepared.products)}
     total = sum(by_product.values())
     top = max(by_product, key=by_product.get)
     return {"site": cfg.name, "span": span, "products": list(bt.prepared.products), "per_year": per_year,
+            "annualised_participation_usd_by_year": annual, "partial_years": partial,
             "by_product_usd": by_product, "largest_product": top,
             "largest_product_share": by_product[top] / total if total > 0 else float("nan"),
             "top_days": top_days_share(hourly["local_date"].to_numpy(), part.sum(axis=(1, 2))),

@@ -142,6 +142,8 @@ def ensemble_cmd(
     """Scenario ensemble of the site backtest (BTC price paths, fee share, deployment draws), one task per scenario."""
     import hashlib
 
+    import pandas as pd
+
     from gridminer.cli._common import check_out_dir, parse_floats
     from gridminer.data.outputs import json_ready, write_csv
     from gridminer.site import load_site
@@ -156,16 +158,19 @@ def ensemble_cmd(
         cfg = load_site(site)
         if strategy not in STRATEGIES:
             raise ValueError(f"--strategy: expected one of {', '.join(STRATEGIES)}, got {strategy!r}")
+        draw = {"btc_vol_per_day": btc_vol_per_day, "fee_share": parse_floats("--fee-share", fee_share),
+                "deployment_up": parse_floats("--deployment-up", deployment_up),
+                "deployment_dn": parse_floats("--deployment-dn", deployment_dn)}
+        E.site_ensemble_tasks(scenarios, seed=seed, **draw)  # bad ranges are refused before the data is read
         hourly, span = study_table(cfg, start, end, store=store)
         site_id = hashlib.sha256(canonical_json(cfg.model_dump(mode="json")).encode()).hexdigest()[:12]
-        data_id = f"{cfg.name}:{site_id}:{span['used'][0]}..{span['used'][1]}:{len(hourly)}h:{strategy}"
-        tasks = E.site_ensemble_tasks(scenarios, seed=seed, data_id=data_id, btc_vol_per_day=btc_vol_per_day,
-                                      fee_share=parse_floats("--fee-share", fee_share),
-                                      deployment_up=parse_floats("--deployment-up", deployment_up),
-                                      deployment_dn=parse_floats("--deployment-dn", deployment_dn))
+        # the table's content is part of every task's key: revised or other data is never taken as done
+        table_id = hashlib.sha256(pd.util.hash_pandas_object(hourly, index=True).to_numpy().tobytes()).hexdigest()[:12]
+        data_id = f"{cfg.name}:{site_id}:{span['used'][0]}..{span['used'][1]}:{len(hourly)}h:{table_id}:{strategy}"
+        tasks = E.site_ensemble_tasks(scenarios, seed=seed, data_id=data_id, **draw)
         notes = list(span["notes"]) + [
             f"scenarios: BTC price x a seeded daily factor path (driftless geometric random walk, {btc_vol_per_day:g}/day; "
-            "the offer sees the factor of UTC day d-2), fee share and Reg-Up / Reg-Down deployment rates drawn uniformly; "
+            "the offer sees the factor of operating day d-2), fee share and Reg-Up / Reg-Down deployment rates drawn uniformly; "
             "RRS, ECRS and Non-Spin keep the site's deployment rates; price-taker"]
         conf = json_ready({"site": cfg.model_dump(mode="json"), "span": span, "strategy": strategy, "scenarios": scenarios,
                            "seed": seed, "data": data_id, "assumptions": assumptions(cfg), "notes": notes})

@@ -1,9 +1,12 @@
 """Hourly series derived from the stored daily Bitcoin series (price, difficulty).
 
-:func:`daily_on_hours` is the one builder that puts a daily series on hours (pure; every hourly
-BTC price or difficulty of the package goes through it). Gaps are left as NaN unless the
-caller asks for ``carry_gaps`` (the case study does, for one-day holes in the BTC file such as
-2025-04-08); the choice of day (UTC or operating day), lag and fill is the caller's.
+:func:`daily_on_hours` puts a daily series on hours (pure): :func:`btc_price_hourly` and the case
+study's hourly table (:func:`gridminer.casestudy.market.assemble_hourly`) use it. Gaps are left as
+NaN unless the caller asks for ``carry_gaps`` (the case study does, for one-day holes in the BTC
+file such as 2025-04-08); the choice of day (UTC or operating day), lag and fill is the
+caller's. The site engine's known-at-offer columns (:mod:`gridminer.site.inputs`) carry a value
+at most three days past the end of its record instead, so an offer for tomorrow can use a series
+that ends today.
 """
 
 from __future__ import annotations
@@ -29,8 +32,11 @@ def daily_on_hours(daily: pd.Series, hours_utc: pd.DatetimeIndex, *, day: str = 
         Which day of an hour is looked up: its UTC day, or its ERCOT operating day
         (America/Chicago date).
     lag_days : int
-        Look up that day minus ``lag_days`` (1 = yesterday's close; 2 = what is known at the
-        day-ahead offer deadline of operating day d, 10:00 CT on d − 1: UTC day d − 2).
+        Look up that day minus ``lag_days`` (1 = yesterday's close). What is known at the
+        day-ahead offer deadline of operating day d (10:00 CT on d − 1) is ``day="operating",
+        lag_days=2``: the daily value of UTC day d − 2, complete at 18:00 CT on d − 2. With
+        ``day="utc"`` a lag of 2 is *not* that: the evening hours (18:00-24:00 CT) of operating
+        day d are already in UTC day d + 1, and would get UTC day d − 1.
     carry_gaps : bool
         Carry the last value forward over days missing *inside* the record; never past its
         last day and never before its first (those hours stay NaN).

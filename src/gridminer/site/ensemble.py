@@ -13,7 +13,7 @@ Two ways in:
 A scenario's parameters (all optional):
 
 - ``btc_factor``: multiplies the BTC price [-]: a float, or one value per hour (a price path;
-  the value known at the offer is the factor of UTC day d − 2, applied by the caller through
+  the value known at the offer is the factor of operating day d − 2, applied by the caller through
   ``btc_factor_known``)
 - ``btc_factor_known``: the factor applied to the known-at-offer price (default =
   ``btc_factor``)
@@ -116,13 +116,13 @@ def table_days(hourly: pd.DataFrame) -> np.ndarray:
 
 def scenario_params(hourly: pd.DataFrame, draw: dict) -> dict:
     """The :func:`run_scenario` parameters of one draw: the hourly BTC factor of the hour's
-    operating day, the known factor of day d − 2 (NaN for the first two days), fee share,
-    Reg-Up / Reg-Down deployment rates."""
+    operating day, the known factor of operating day d − 2 (1 for the first two days: the walk
+    starts at 1 before day 0), fee share, Reg-Up / Reg-Down deployment rates."""
     di = table_days(hourly)
     f = np.asarray(draw["btc_factor_daily"], float)
     if f.size < int(di.max()) + 1:
         raise ValueError(f"draw: btc_factor_daily has {f.size} days, the table {int(di.max()) + 1}")
-    return {"btc_factor": f[di], "btc_factor_known": np.where(di >= 2, f[np.maximum(di - 2, 0)], np.nan),
+    return {"btc_factor": f[di], "btc_factor_known": np.where(di >= 2, f[np.maximum(di - 2, 0)], 1.0),
             "fee_share": float(draw["fee_share"]),
             "deployment": {"REGUP": float(draw["eps_up"]), "REGDN": float(draw["eps_dn"])}}
 
@@ -144,7 +144,7 @@ def _kernel():
             ed = eps_dn[s]
             for h in range(n_h):
                 a = fac[s, day[h]] * fee_adj[s]
-                ak = fac[s, day_k[h]] * fee_adj[s] if day_k[h] >= 0 else np.nan
+                ak = (fac[s, day_k[h]] if day_k[h] >= 0 else 1.0) * fee_adj[s]  # the walk is 1 before day 0
                 pu = pi_k[h, j_up] if j_up >= 0 else np.nan
                 pd_ = pi_k[h, j_dn] if j_dn >= 0 else np.nan
                 jo = j_oth_k[h]

@@ -102,6 +102,7 @@ def load_frames(cfg: SiteConfig, start, end, store=None) -> dict:
     """
     from gridminer import data
 
+    calendar_hours(start, end)  # an empty or reversed span is refused with the user's own dates
     hours = calendar_hours(_local_day(start, "start") - history_days(cfg) * _DAY, end)
     t0, t1 = hours[0] - 2 * _DAY, hours[-1] + 2 * _DAY
     d0, d1 = t0.tz_localize(None).normalize() - 40 * _DAY, t1.tz_localize(None).normalize() + _DAY

@@ -15,7 +15,7 @@ Site ensembles
 --------------
 :func:`site_ensemble_tasks` makes one task per scenario of a site backtest
 (:mod:`gridminer.site.ensemble`): a seeded BTC price path (daily factors, a driftless
-geometric random walk; the offer sees the factor of UTC day d − 2), a fee share and Reg-Up /
+geometric random walk; the offer sees the factor of operating day d − 2), a fee share and Reg-Up /
 Reg-Down deployment rates, each drawn from the scenario's own stream
 (:func:`gridminer.site.ensemble.scenario_draw`), so a scenario's numbers do not depend on which
 worker runs it or on the other scenarios. :func:`run_site_scenario` settles the site's
@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from gridminer.studies.runner import Task
+from gridminer.studies.runner import Task, one_thread_per_worker
 
 __all__ = [
     "SITE_STUDY",
@@ -97,12 +97,7 @@ def run_sweep_block(params: dict, ctx: SweepContext) -> pd.DataFrame:
     """One block: :func:`gridminer.casestudy.sweeps.sweep` on the block, one row per scenario."""
     from gridminer.casestudy.sweeps import sweep
 
-    try:  # one process per core: the kernel's own thread pool would oversubscribe
-        import numba
-
-        numba.set_num_threads(1)
-    except Exception:  # pragma: no cover
-        pass
+    one_thread_per_worker()
     nan = lambda xs: [np.nan if v is None else v for v in xs]
     b, e, lam = nan(params["btc_usd"]), nan(params["mwh_per_btc"]), nan(params["electricity_usd_per_mwh"])
     r = sweep(ctx.hourly, ctx.deployment, b, e, lam, energy_axis=ctx.energy_axis, difficulty=ctx.difficulty,
@@ -205,6 +200,7 @@ def run_site_scenario(params: dict, ctx: SiteEnsembleContext) -> dict:
     """One scenario: its draw, then :func:`gridminer.site.ensemble.run_scenario` [$]."""
     from gridminer.site.ensemble import run_scenario, scenario_draw, scenario_params
 
+    one_thread_per_worker()
     d = scenario_draw(params["scenario"], ctx.n_days, seed=params["seed"], btc_vol_per_day=params["btc_vol_per_day"],
                       fee_share=params["fee_share_range"], deployment_up=params["deployment_up_range"],
                       deployment_dn=params["deployment_dn_range"])

@@ -14,10 +14,19 @@ spawned one imports gridminer, pandas and numba again and loads every kernel fro
 disk cache: about 3 s of CPU per worker for the contingency screen on the 2-core development
 machine, i.e. a sixth of a 2-worker screen (``benchmarks/bench_studies.py``). Forking is
 unsafe after an OpenMP-threaded kernel has run in the parent (GNU OpenMP aborts the child:
-"fork() called from a process already using GNU OpenMP") and while other threads run (a lock
-one of them holds stays locked in the child), so fork is used only on Linux, when numba's
-threading layer is not initialised and this is the only thread. ``GRIDMINER_MP_START``
-(``fork``, ``spawn`` or ``forkserver``) overrides the choice.
+"fork() called from a process already using GNU OpenMP") and while other Python threads run (a
+lock one of them holds stays locked in the child), so fork is used only on Linux, when numba's
+threading layer is not initialised and this is the only Python thread. Native thread pools
+that libraries start on their own (Arrow's for Parquet, jemalloc's background thread, BLAS) are
+not seen by that check; they reinitialise in a forked child (their fork handlers), which the
+tests exercise (fork and spawn give identical results after reading the store). A study whose
+context holds native state that does not survive a fork (an open DuckDB connection, a GPU
+handle) should set ``GRIDMINER_MP_START=spawn`` (or ``fork`` / ``forkserver``), which
+overrides the choice; a context that cannot be pickled works only with fork.
+
+Tasks whose kernels run numba's parallel loops call
+:func:`gridminer.studies.runner.one_thread_per_worker` first, so that a worker per core does
+not start a thread per core as well.
 
 Dask
 ----

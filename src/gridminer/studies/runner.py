@@ -78,6 +78,7 @@ __all__ = [
     "Task",
     "canonical_json",
     "default_workers",
+    "one_thread_per_worker",
     "resolve_scheduler",
     "run_study",
     "task_key",
@@ -204,6 +205,22 @@ _CONTEXT = None
 def _set_context(context):  # process-pool initializer
     global _CONTEXT
     _CONTEXT = context
+
+
+def one_thread_per_worker() -> None:
+    """In a worker process (local pool or Dask), limit numba's parallel kernels to one thread:
+    one process per core already uses every core, and more threads would oversubscribe them.
+    Does nothing in the study's own process (a serial run keeps numba's threads)."""
+    import multiprocessing
+
+    if multiprocessing.parent_process() is None:
+        return
+    try:
+        import numba
+
+        numba.set_num_threads(1)
+    except Exception:  # pragma: no cover - numba is a dependency
+        pass
 
 
 def _rows(result, key: str, params: dict):
@@ -444,11 +461,15 @@ def run_study(tasks, out, *, study: str, config: dict | None = None, context=Non
             order.append(k)
     params_of = {k: _plain(tasks_by_key[k].params) for k in order}
     sched = "dask" if client is not None else resolve_scheduler(scheduler)
-    n_workers = int(workers) if workers else default_workers()
+    n_workers = int(workers) if workers is not None else default_workers()
     if n_workers < 1:
-        raise ValueError(f"workers: expected a positive number, got {workers}")
+        raise ValueError(f"--workers: expected a positive number, got {workers}")
     if sched not in (None, "serial", "dask"):
         _dask()  # the one-line message before any directory is touched
+    if sched is None:
+        from gridminer.studies.executors import start_method
+
+        start_method()  # a bad GRIDMINER_MP_START is refused before the directory is touched
     out = Path(out)
     store = StudyStore(out)
     out.mkdir(parents=True, exist_ok=True)
