@@ -10,11 +10,12 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from gridminer import participation as PA
 from gridminer import products as PR
+from gridminer.products import _kernels as KN
 from gridminer.reference import products_lp, solve_lp
 
 # ---------------------------------------------------------------- catalogue
@@ -160,6 +161,74 @@ def _tie_key_optimum(w, cap_k, cap_p, obj, key):
     hi = np.r_[cap_k, cap_p, np.inf]
     _, val = solve_lp(key.reshape(-1), np.zeros(n_k * n_p), np.where(ok, np.inf, 0.0), a, lo, hi)
     return val
+
+
+@st.composite
+def _binding_problems(draw):
+    """Hour-scenarios whose separable allocation exceeds a cap: worths given (continuous or
+    small integers) or from prices (whole or continuous) and ρ of either sign in the merit
+    order; NaN worths, zero-capacity classes, zero, binding and missing caps."""
+    k, p = draw(st.integers(1, 8)), draw(st.integers(1, 5))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    whole = draw(st.booleans())
+    rho = None
+    if draw(st.booleans()):
+        codes = ["REGUP", "REGDN", "RRS", "ECRS", "NSPIN"][:p]
+        price = rng.integers(0, 6, p).astype(float) if whole else rng.lognormal(1.5, 1.0, p)
+        rho = rng.integers(-4, 5, k).astype(float) * draw(st.sampled_from([1.0, 2.5])) if whole else rng.normal(20, 40, k)
+        eps = np.where(PR.directions(codes), -1, 1) * rng.choice([0.0, 0.25, 0.5], p)
+        w = PR.worths(price, rho, eps, codes)
+    else:
+        w = rng.integers(-3, 4, (k, p)).astype(float) if whole else rng.normal(0, 20, (k, p))
+    if draw(st.booleans()):
+        w[rng.random((k, p)) < 0.2] = np.nan
+    cap_k = rng.integers(0, 6, k).astype(float) if whole else rng.uniform(0, 30, k) * (rng.random(k) > 0.15)
+    cap_p = rng.integers(0, 7, p).astype(float) if whole else rng.uniform(0, 40, p)
+    cap_p[rng.random(p) < draw(st.sampled_from([0.0, 0.3, 0.7]))] = np.inf
+    best = np.where(np.nan_to_num(w, nan=-1.0) > 0, np.nan_to_num(w, nan=-1.0), 0.0).argmax(axis=1)
+    load = np.bincount(best, weights=cap_k * (np.nan_to_num(w, nan=-1.0).max(axis=1) > 0), minlength=p)
+    j = int(load.argmax())
+    if not np.isfinite(cap_p[j]) or cap_p[j] >= load[j]:
+        cap_p[j] = np.floor(load[j] * draw(st.sampled_from([0.0, 0.3, 0.5, 0.8]))) if whole else load[j] * rng.uniform(0, 1)
+    return w, cap_k, cap_p, rho
+
+
+@settings(max_examples=1500, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(_binding_problems())
+def test_warm_started_solver_equals_augmenting_paths_from_zero(prob):
+    """solve_one (separable start, regret steps, Dijkstra) and solve_ssp (Bellman–Ford from zero
+    flow) return the same allocation, whenever a cap binds, ties included."""
+    w, cap_k, cap_p, rho = prob
+    n_k, n_p = w.shape
+    sort = rho is not None
+    order = np.arange(n_k) if rho is None else np.empty(n_k, np.int64)
+    rho = np.zeros(n_k) if rho is None else rho
+    out = []
+    for solve in (KN.solve_one, KN.solve_ssp):
+        fbuf, ibuf = KN.scratch(n_k, n_p)
+        c = np.full((n_k, n_p), np.nan)
+        obj, status = solve(w, cap_k, cap_p, order.copy(), rho, sort, c, fbuf, ibuf)
+        out.append((c, obj, status))
+    (c, obj, status), (c_ref, obj_ref, status_ref) = out
+    assume(status_ref == KN.STATUS_AUGMENTED)
+    assert status == status_ref
+    assert np.abs(c - c_ref).max() <= 1e-12 * (1.0 + np.abs(c_ref).max())
+    assert abs(obj - obj_ref) <= 1e-12 * (1.0 + abs(obj_ref))
+
+
+def test_warm_start_hands_a_tie_it_cannot_settle_to_augmenting_paths():
+    # worth and tie key both tie between two optima: the uniqueness check fails, solve_ssp answers
+    w = np.array([[3.0, 1.0, 3.0], [1.0, 1.0, -3.0], [-1.0, 2.0, 2.0]])
+    cap_k, cap_p, order = np.array([5.0, 1.0, 2.0]), np.array([4.0, 2.0, 4.0]), np.array([2, 0, 1])
+    fbuf, ibuf = KN.scratch(3, 3)
+    c = np.empty((3, 3))
+    KN._separable_c(w, cap_k, cap_p, c, fbuf)
+    assert not KN._warm(w, cap_k, cap_p, order, c, fbuf, ibuf, 1e-11)
+    c_ref = np.empty((3, 3))
+    assert KN.solve_ssp(w, cap_k, cap_p, order, fbuf, False, c_ref, fbuf, ibuf)[1] == KN.STATUS_AUGMENTED
+    assert KN.solve_one(w, cap_k, cap_p, order, fbuf, False, c, fbuf, ibuf)[1] == KN.STATUS_AUGMENTED
+    np.testing.assert_array_equal(c, c_ref)
+    np.testing.assert_array_equal(c_ref, [[4.0, 0.0, 1.0], [0.0, 1.0, 0.0], [0.0, 1.0, 1.0]])
 
 
 def test_binding_cap_needs_rerouting_that_greedy_misses():

@@ -47,7 +47,7 @@ product: deliverable MW, a user limit, 0 when unavailable, +inf when none), ``c 
 (:func:`optimal_allocation`, :func:`optimal_allocation_from_prices`). Without binding caps it
 is separable: each class puts all of C_k on its best positive-worth product, which attains the
 upper bound Σ_k C_k max(0, max_p w_kp). With binding caps it is a small transportation problem,
-solved exactly by successive shortest augmenting paths (:mod:`gridminer.products._kernels`;
+solved exactly by shortest augmenting paths from the separable allocation (:mod:`gridminer.products._kernels`;
 proof sketch there; :func:`gridminer.reference.products_lp` solves the same LP with HiGHS and
 the tests compare both under hypothesis). Greedy by worth is not exact once caps bind.
 

@@ -13,17 +13,35 @@ solved exactly by :func:`solve_one`:
    the product caps). Give each class all of C[k] on its best positive-worth product (the
    earlier product on exact ties); if no product cap is exceeded this attains the bound and
    is optimal. O(K·P).
-2. **Otherwise, successive shortest augmenting paths** on the min-cost-flow form (source →
-   class k [cap C[k]] → product p [cost −w, only arcs with w > 0] → sink [cap Q[p]]), starting
-   from zero flow: find the path of largest gain in the residual graph (Bellman–Ford on the
-   K + P nodes; a path alternates "class k takes product p" and "class k' gives up product
-   p"), push as much as its bottleneck allows, repeat while the gain is positive. Each flow is
-   the cheapest one of its value (the SSP invariant, Ahuja, Magnanti & Orlin, *Network Flows*,
-   1993, Thm. 9.12), and the cost of the cheapest flow is convex in the value, so stopping at
-   the first path that is not lexicographically negative (see the tie key below) gives the
-   optimum over all values. Arcs with w ≤ 0 are left
-   out: some optimum never uses them (zeroing such a c keeps feasibility and does not lower
-   the objective), so the answer is unchanged and "zero worth ⇒ not offered" is the rule.
+2. **Otherwise, from the separable allocation** (:func:`~gridminer.products._flow._warm`), on
+   the min-cost-flow form (source → class k [cap C[k]] → product p [cost −w, only arcs with
+   w > 0] → sink t [cap Q[p]], plus k → t, "not offered", cost 0), with lexicographic costs
+   (−w, tie key). The separable allocation is a pseudoflow (excess at the over-cap products)
+   whose potentials h(k) = the class's best (w, −tie key), h(p) = h(t) = 0 make every reduced
+   cost ≥ 0. Two moves keep that: *regret steps*
+   (:func:`~gridminer.products._flow._regret_step`: an over-cap product sheds its least-regret
+   classes to their best alternatives and is priced at the last regret) and *shortest
+   augmenting paths* from the excess to t (Dijkstra on the reduced costs, then h += min(d,
+   d(t))). This is successive shortest paths from a pseudoflow (Ahuja, Magnanti & Orlin,
+   *Network Flows*, 1993, §9.7, Lemma 9.11); it ends with a flow (no excess) and potentials
+   that :func:`~gridminer.products._flow._certified` checks: every residual arc has a reduced
+   cost ≥ 0 (so the flow is optimal, AMO Thm. 9.3), and the arcs of zero reduced cost close no
+   cycle (so no other allocation has the same worth and tie key: two optima differ by a
+   circulation of zero cost in the residual graph, whose cycles use only such arcs). Uncapped
+   products are never full and keep h(p) = h(t): a path that reaches one ends there.
+3. **Fallback, successive shortest augmenting paths from zero flow**
+   (:func:`~gridminer.products._flow._ssp`), when the check fails (an exact double tie of worth
+   and tie key, or rounding at the tolerance): find the path of largest gain in the residual
+   graph (Bellman–Ford on the K + P nodes; a path alternates "class k takes product p" and
+   "class k' gives up product p"), push as much as its bottleneck allows, repeat while the gain
+   is positive. Each flow is the cheapest one of its value (the SSP invariant, AMO Thm. 9.12),
+   and the cost of the cheapest flow is convex in the value, so stopping at the first path that
+   is not lexicographically negative (see the tie key below) gives the optimum over all values.
+   Where step 2 certifies, the optimum is unique, so both give the same allocation (up to
+   rounding); :func:`solve_ssp` is the solver with this step only (the reference). Arcs with
+   w ≤ 0 are left out: some optimum never uses them (zeroing such a c keeps feasibility and
+   does not lower the objective), so the answer is unchanged and "zero worth ⇒ not offered" is
+   the rule.
 
 Ties (several optimal allocations) are broken deterministically: the result is the optimal
 allocation that minimises the tie key Σ c[k, p] (r_k + 1)(p + 1), r_k the class's place in the
@@ -38,6 +56,8 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit, prange
+
+from gridminer.products._flow import _ssp, _warm
 
 #: Status codes of :func:`solve_one`.
 STATUS_SEPARABLE, STATUS_AUGMENTED, STATUS_FAILED = 0, 1, -1
@@ -130,35 +150,15 @@ def merit_order(rho, order):
 @njit(cache=True, nogil=True)
 def scratch(n_k, n_p):
     """Work arrays of :func:`solve_one` for K classes and P products (one per thread)."""
-    return np.empty(3 * n_k + 4 * n_p), np.empty(n_k + n_p, np.int64)
+    nv = n_k + n_p + 1
+    return np.empty(4 * n_k + 6 * n_p), np.empty(3 * n_k + 2 * n_p + 3 * nv + 2 * nv * nv, np.int64)
 
 
-@njit(cache=True, nogil=True)
-def _better(nd, nd2, d, d2, tol):
-    """Lexicographic (worth, tie key) improvement. Worth differences below ``tol`` are
-    rounding: they must not count (else a zero-cost cycle p -> k -> p looks negative and the
-    predecessor graph loops); tie keys are whole numbers."""
-    return nd < d - tol or (nd <= d + tol and nd2 < d2 - 0.5)
-
-
-@njit(cache=True, nogil=True)
-def solve_one(w, cap_k, cap_p, order, rho, sort_by_rho, c, fbuf, ibuf):
-    """Exact optimum of one hour-scenario; writes ``c`` (K, P) and returns (objective, status).
-
-    ``w`` (K, P) worths [$/MW] (NaN allowed), ``cap_k`` (K,) class capacities [MW] ≥ 0,
-    ``cap_p`` (P,) product caps [MW] ≥ 0 (inf allowed), ``order`` (K,) the class tie order, or,
-    when ``sort_by_rho``, scratch that receives the merit order of ``rho`` (K,) (computed only
-    if a cap binds). ``fbuf``, ``ibuf``: work arrays from :func:`scratch`.
-
-    Among optimal allocations the augmenting paths pick, lexicographically, the one that also
-    minimises Σ c_kp (r_k + 1)(p + 1), r_k the class's place in the tie order: on equal
-    worth the earlier class takes the earlier product (a class alone: the earlier product).
-    """
+@njit(cache=True, nogil=True, inline="always")
+def _separable_c(w, cap_k, cap_p, c, load):
+    """Step 1 on a worth matrix: ``c`` (K, P) and ``load`` (P,) of each class all-in on its best
+    product; returns (objective, whether a cap is exceeded, the largest positive worth)."""
     n_k, n_p = w.shape
-    supply, dk, d2k = fbuf[:n_k], fbuf[n_k:2 * n_k], fbuf[2 * n_k:3 * n_k]
-    o = 3 * n_k
-    resid, dp, d2p, load = fbuf[o:o + n_p], fbuf[o + n_p:o + 2 * n_p], fbuf[o + 2 * n_p:o + 3 * n_p], fbuf[o + 3 * n_p:]
-    predk, predp = ibuf[:n_k], ibuf[n_k:]
     obj = 0.0
     for p in range(n_p):
         load[p] = 0.0
@@ -181,103 +181,58 @@ def solve_one(w, cap_k, cap_p, order, rho, sort_by_rho, c, fbuf, ibuf):
     for p in range(n_p):
         if load[p] > cap_p[p]:
             over = True
-    if not over:
-        return obj, STATUS_SEPARABLE
+    return obj, over, wmax
 
-    # successive shortest augmenting paths from zero flow, costs (−w, tie key)
-    if sort_by_rho:
-        merit_order(rho, order)
-    inf = np.inf
-    for k in range(n_k):
-        supply[k] = cap_k[k]
-        for p in range(n_p):
-            c[k, p] = 0.0
-    for p in range(n_p):
-        resid[p] = cap_p[p]
-    tol = 1e-12 * (1.0 + wmax)
-    max_iter = 4 * (n_k + 1) * (n_p + 1) + 16
-    for _ in range(max_iter):
-        for k in range(n_k):
-            dk[k] = 0.0 if supply[k] > 0 else inf
-            d2k[k] = 0.0
-            predk[k] = -1
-        for p in range(n_p):
-            dp[p] = inf
-            d2p[p] = 0.0
-            predp[p] = -1
-        for _r in range(n_k + n_p + 2):
-            changed = False
-            for kk in range(n_k):
-                k = order[kk]
-                if dk[k] < inf:
-                    for p in range(n_p):
-                        if cap_p[p] > 0 and w[k, p] > 0:
-                            nd, nd2 = dk[k] - w[k, p], d2k[k] + (kk + 1) * (p + 1)
-                            if _better(nd, nd2, dp[p], d2p[p], tol):
-                                dp[p], d2p[p] = nd, nd2
-                                predp[p] = k
-                                changed = True
-            for p in range(n_p):
-                if dp[p] < inf:
-                    for kk in range(n_k):
-                        k = order[kk]
-                        if c[k, p] > 0:
-                            nd, nd2 = dp[p] + w[k, p], d2p[p] - (kk + 1) * (p + 1)
-                            if _better(nd, nd2, dk[k], d2k[k], tol):
-                                dk[k], d2k[k] = nd, nd2
-                                predk[k] = p
-                                changed = True
-            if not changed:
-                break
-        # augment while the best path is lexicographically negative: a positive gain, or an
-        # equal objective with a smaller tie key (rerouting among equally good allocations)
-        end = -1
-        bd, bd2 = 0.0, 0.0
-        for p in range(n_p):
-            if resid[p] > 0 and dp[p] < inf and _better(dp[p], d2p[p], bd, bd2, tol):
-                bd, bd2 = dp[p], d2p[p]
-                end = p
-        if end < 0:
-            break
-        # bottleneck along the path (traced from its end)
-        delta = resid[end]
-        p = end
-        steps = 0
-        while True:
-            k = predp[p]
-            q = predk[k]
-            if q == -1:
-                if supply[k] < delta:
-                    delta = supply[k]
-                break
-            if c[k, q] < delta:
-                delta = c[k, q]
-            p = q
-            steps += 1
-            if steps > n_k + n_p:
-                return obj, STATUS_FAILED
-        if not delta > 0:
-            return obj, STATUS_FAILED
-        p = end
-        if resid[p] < inf:
-            resid[p] = resid[p] - delta if resid[p] > delta else 0.0
-        while True:
-            k = predp[p]
-            c[k, p] += delta
-            q = predk[k]
-            if q == -1:
-                supply[k] = supply[k] - delta if supply[k] > delta else 0.0
-                break
-            c[k, q] = c[k, q] - delta if c[k, q] > delta else 0.0
-            p = q
-    else:
-        return obj, STATUS_FAILED
+
+@njit(cache=True, nogil=True, inline="always")
+def _objective(w, c):
     obj = 0.0
-    for k in range(n_k):
-        for p in range(n_p):
+    for k in range(w.shape[0]):
+        for p in range(w.shape[1]):
             if c[k, p] > 0:
                 obj += w[k, p] * c[k, p]
-    return obj, STATUS_AUGMENTED
+    return obj
+
+
+@njit(cache=True, nogil=True)
+def solve_one(w, cap_k, cap_p, order, rho, sort_by_rho, c, fbuf, ibuf):
+    """Exact optimum of one hour-scenario; writes ``c`` (K, P) and returns (objective, status).
+
+    ``w`` (K, P) worths [$/MW] (NaN allowed), ``cap_k`` (K,) class capacities [MW] ≥ 0,
+    ``cap_p`` (P,) product caps [MW] ≥ 0 (inf allowed), ``order`` (K,) the class tie order, or,
+    when ``sort_by_rho``, scratch that receives the merit order of ``rho`` (K,) (computed only
+    if a cap binds). ``fbuf``, ``ibuf``: work arrays from :func:`scratch`.
+
+    Among optimal allocations the result also minimises Σ c_kp (r_k + 1)(p + 1), r_k the
+    class's place in the tie order: on equal worth the earlier class takes the earlier product
+    (a class alone: the earlier product). Step 2 is :func:`~gridminer.products._flow._warm`;
+    should it not certify its result, :func:`~gridminer.products._flow._ssp` answers instead.
+    """
+    obj, over, wmax = _separable_c(w, cap_k, cap_p, c, fbuf)
+    if not over:
+        return obj, STATUS_SEPARABLE
+    if sort_by_rho:
+        merit_order(rho, order)
+    tol = 1e-12 * (1.0 + wmax)
+    if _warm(w, cap_k, cap_p, order, c, fbuf, ibuf, tol):
+        return _objective(w, c), STATUS_AUGMENTED
+    if _ssp(w, cap_k, cap_p, order, c, fbuf, ibuf, tol):
+        return _objective(w, c), STATUS_AUGMENTED
+    return obj, STATUS_FAILED
+
+
+@njit(cache=True, nogil=True)
+def solve_ssp(w, cap_k, cap_p, order, rho, sort_by_rho, c, fbuf, ibuf):
+    """:func:`solve_one` with step 2 always by :func:`~gridminer.products._flow._ssp`, from zero
+    flow (the reference for :func:`~gridminer.products._flow._warm`)."""
+    obj, over, wmax = _separable_c(w, cap_k, cap_p, c, fbuf)
+    if not over:
+        return obj, STATUS_SEPARABLE
+    if sort_by_rho:
+        merit_order(rho, order)
+    if _ssp(w, cap_k, cap_p, order, c, fbuf, ibuf, 1e-12 * (1.0 + wmax)):
+        return _objective(w, c), STATUS_AUGMENTED
+    return obj, STATUS_FAILED
 
 
 @njit(cache=True, nogil=True, parallel=True)
