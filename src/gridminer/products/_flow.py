@@ -139,45 +139,38 @@ def _warm(w, cap_k, cap_p, order, c, fbuf, ibuf, tol):
             dk1[k] = inf
             dk2[k] = 0.0
         dt1, dt2, predt = inf, 0.0, -1  # predt: product p, or n_p + k for class k ("not offered")
-        for _step in range(n_k + n_p + 1):
-            b1, b2, sel = inf, 0.0, -1
+        for _step in range(n_p):  # products in order of distance; a class right after the first
+            b1, b2, sel = inf, 0.0, -1  # of its products (the arc p -> k of its flow costs 0)
             for p in range(n_p):
                 if donep[p] == 0 and dp1[p] < inf and _better(dp1[p], dp2[p], b1, b2, tol):
                     b1, b2, sel = dp1[p], dp2[p], p
-            for k in range(n_k):
-                if donek[k] == 0 and dk1[k] < inf and _better(dk1[k], dk2[k], b1, b2, tol):
-                    b1, b2, sel = dk1[k], dk2[k], n_p + k
             if sel < 0 or (dt1 < inf and not _better(b1, b2, dt1, dt2, tol)):
                 break
-            if sel < n_p:
-                p = sel
-                donep[p] = 1
-                for k in range(n_k):
-                    if c[k, p] > 0 and donek[k] == 0:
-                        n1 = b1 + (w[k, p] + hp1[p] - hk1[k])
-                        n2 = b2 + (hp2[p] - hk2[k] - (rank[k] + 1) * (p + 1))
-                        if _better(n1, n2, dk1[k], dk2[k], tol):
-                            dk1[k], dk2[k], predk[k] = n1, n2, p
-                if cap_p[p] > load[p]:
-                    n1, n2 = b1 + (hp1[p] - ht1), b2 + (hp2[p] - ht2)
-                    if _better(n1, n2, dt1, dt2, tol):
-                        dt1, dt2, predt = n1, n2, p
-            else:
-                k = sel - n_p
-                donek[k] = 1
-                for p in range(n_p):
-                    if donep[p] == 0 and cap_p[p] > 0 and w[k, p] > 0:
-                        n1 = b1 + (hk1[k] - w[k, p] - hp1[p])
-                        n2 = b2 + (hk2[k] - hp2[p] + (rank[k] + 1) * (p + 1))
-                        if cap_p[p] == inf:  # uncapped: never full, hp[p] = h(t); k -> p -> t
-                            n1, n2 = n1 + (hp1[p] - ht1), n2 + (hp2[p] - ht2)
-                            if _better(n1, n2, dt1, dt2, tol):
-                                dt1, dt2, predt, predp[p] = n1, n2, p, k
-                        elif _better(n1, n2, dp1[p], dp2[p], tol):
-                            dp1[p], dp2[p], predp[p] = n1, n2, k
-                n1, n2 = b1 + (hk1[k] - ht1), b2 + (hk2[k] - ht2)
+            q = sel
+            donep[q] = 1
+            if cap_p[q] > load[q]:
+                n1, n2 = b1 + (hp1[q] - ht1), b2 + (hp2[q] - ht2)
                 if _better(n1, n2, dt1, dt2, tol):
-                    dt1, dt2, predt = n1, n2, sel
+                    dt1, dt2, predt = n1, n2, q
+            for k in range(n_k):
+                if c[k, q] > 0 and donek[k] == 0:
+                    donek[k] = 1
+                    predk[k] = q
+                    e1 = dk1[k] = b1 + (w[k, q] + hp1[q] - hk1[k])
+                    e2 = dk2[k] = b2 + (hp2[q] - hk2[k] - (rank[k] + 1) * (q + 1))
+                    for p in range(n_p):
+                        if donep[p] == 0 and cap_p[p] > 0 and w[k, p] > 0:
+                            n1 = e1 + (hk1[k] - w[k, p] - hp1[p])
+                            n2 = e2 + (hk2[k] - hp2[p] + (rank[k] + 1) * (p + 1))
+                            if cap_p[p] == inf:  # uncapped: never full, hp[p] = h(t); k -> p -> t
+                                n1, n2 = n1 + (hp1[p] - ht1), n2 + (hp2[p] - ht2)
+                                if _better(n1, n2, dt1, dt2, tol):
+                                    dt1, dt2, predt, predp[p] = n1, n2, p, k
+                            elif _better(n1, n2, dp1[p], dp2[p], tol):
+                                dp1[p], dp2[p], predp[p] = n1, n2, k
+                    n1, n2 = e1 + (hk1[k] - ht1), e2 + (hk2[k] - ht2)
+                    if _better(n1, n2, dt1, dt2, tol):
+                        dt1, dt2, predt = n1, n2, n_p + k
         if predt < 0:
             return False
         # potentials: d, capped at d(t) (AMO Lemma 9.11 keeps every reduced cost ≥ 0)
@@ -247,9 +240,11 @@ def _certified(w, cap_k, cap_p, c, load, rank, hk1, hk2, hp1, hp2, ht1, ht2, tol
     nv = n_k + n_p + 1
     t = nv - 1
     o = 3 * n_k + 2 * n_p
-    parent, indeg, stack = ibuf[o:o + nv], ibuf[o + nv:o + 2 * nv], ibuf[o + 2 * nv:o + 3 * nv]
-    asrc = ibuf[o + 3 * nv:o + 3 * nv + nv * nv]
-    adst = ibuf[o + 3 * nv + nv * nv:]
+    parent, indeg, stack = ibuf[o:o + nv], ibuf[o + nv:o + 2 * nv + 1], ibuf[o + 2 * nv + 1:o + 3 * nv + 1]
+    o += 3 * nv + 1
+    start = ibuf[o:o + nv + 1]
+    o += nv + 1
+    asrc, adst, adj = ibuf[o:o + nv * nv], ibuf[o + nv * nv:o + 2 * nv * nv], ibuf[o + 2 * nv * nv:]
     for v in range(nv):
         parent[v] = v
     m = 0
@@ -303,14 +298,22 @@ def _certified(w, cap_k, cap_p, c, load, rank, hk1, hk2, hp1, hp2, ht1, ht2, tol
                 m += 1
     if m == 0:
         return True
-    for v in range(nv):
+    for v in range(nv + 1):
         indeg[v] = 0
+        start[v] = 0
     for i in range(m):
         a, b = _root(parent, asrc[i]), _root(parent, adst[i])
         if a == b:
             return False
         asrc[i], adst[i] = a, b
         indeg[b] += 1
+        start[a + 1] += 1
+    for v in range(nv):  # arcs by source (CSR), then Kahn's algorithm
+        start[v + 1] += start[v]
+        stack[v] = start[v]
+    for i in range(m):
+        adj[stack[asrc[i]]] = adst[i]
+        stack[asrc[i]] += 1
     top, n_roots = 0, 0
     for v in range(nv):
         if parent[v] == v:
@@ -322,12 +325,11 @@ def _certified(w, cap_k, cap_p, c, load, rank, hk1, hk2, hp1, hp2, ht1, ht2, tol
         top -= 1
         u = stack[top]
         n_roots -= 1
-        for i in range(m):
-            if asrc[i] == u:
-                indeg[adst[i]] -= 1
-                if indeg[adst[i]] == 0:
-                    stack[top] = adst[i]
-                    top += 1
+        for i in range(start[u], start[u + 1]):
+            indeg[adj[i]] -= 1
+            if indeg[adj[i]] == 0:
+                stack[top] = adj[i]
+                top += 1
     return n_roots == 0
 
 

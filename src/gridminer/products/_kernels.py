@@ -151,7 +151,7 @@ def merit_order(rho, order):
 def scratch(n_k, n_p):
     """Work arrays of :func:`solve_one` for K classes and P products (one per thread)."""
     nv = n_k + n_p + 1
-    return np.empty(4 * n_k + 6 * n_p), np.empty(3 * n_k + 2 * n_p + 3 * nv + 2 * nv * nv, np.int64)
+    return np.empty(4 * n_k + 6 * n_p), np.empty(3 * n_k + 2 * n_p + 4 * nv + 2 + 3 * nv * nv, np.int64)
 
 
 @njit(cache=True, nogil=True, inline="always")
