@@ -56,6 +56,7 @@ def _regret_step(w, cap_p, c, load, rank, hp1, hp2, ps, r1, r2, lst, alt):
             break
         e -= c[k, ps]
     e = load[ps] - cap_p[ps]
+    lam1, lam2 = 0.0, 0.0
     for i in range(m):
         k = lst[i]
         mv = c[k, ps] if c[k, ps] < e else e
