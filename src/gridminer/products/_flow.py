@@ -27,7 +27,9 @@ def _regret_step(w, cap_p, c, load, rank, hp1, hp2, ps, r1, r2, lst, alt):
     to their best alternative (largest (w, −tie key) + hp, "not offered" (0, 0)), and ``ps``
     is priced at the last regret Λ (``hp[ps] −= Λ``). A class then holds only options of the
     largest (w, −tie key) + hp, so every reduced cost stays ≥ 0 (the moves may push another
-    product over its cap). ``r1``, ``r2`` (K,) float and ``lst``, ``alt`` (K,) int: scratch."""
+    product over its cap). The moves stop before one into a full product (``ps`` keeps the
+    rest of its excess, and False is returned). ``r1``, ``r2`` (K,) float and ``lst``,
+    ``alt`` (K,) int: scratch."""
     n_k, n_p = w.shape
     m = 0
     for k in range(n_k):
@@ -48,22 +50,21 @@ def _regret_step(w, cap_p, c, load, rank, hp1, hp2, ps, r1, r2, lst, alt):
             lst[j] = k
             m += 1
     e = load[ps] - cap_p[ps]
-    for i in range(m):  # moves into a product without spare capacity: left to Dijkstra
-        k = lst[i]
-        if alt[k] >= 0 and not load[alt[k]] < cap_p[alt[k]]:
-            return False
-        if not e > c[k, ps]:
-            break
-        e -= c[k, ps]
-    e = load[ps] - cap_p[ps]
     lam1, lam2 = 0.0, 0.0
     for i in range(m):
         k = lst[i]
+        a = alt[k]
+        if a >= 0 and not load[a] < cap_p[a]:  # into a full product: the rest is left to Dijkstra
+            if i > 0:
+                hp1[ps] -= lam1
+                hp2[ps] -= lam2
+                load[ps] = cap_p[ps] + e
+            return False
         mv = c[k, ps] if c[k, ps] < e else e
         c[k, ps] = c[k, ps] - mv if c[k, ps] > mv else 0.0
-        if alt[k] >= 0:
-            c[k, alt[k]] += mv
-            load[alt[k]] += mv
+        if a >= 0:
+            c[k, a] += mv
+            load[a] += mv
         lam1, lam2 = r1[k], r2[k]
         if not e > mv:
             break
@@ -268,6 +269,8 @@ def _certified(w, cap_k, cap_p, c, load, rank, hk1, hk2, hp1, hp2, ht1, ht2, tol
                     asrc[m], adst[m] = k, n_k + p
                     m += 1
             used += c[k, p]
+        if used > cap_k[k] * (1.0 + 1e-12) + 1e-12:  # feasible (a safeguard: the moves keep it)
+            return False
         r1, r2 = hk1[k] - ht1, hk2[k] - ht2
         if _better(r1, r2, 0.0, 0.0, tol):  # k -> not offered
             return False
@@ -282,6 +285,11 @@ def _certified(w, cap_k, cap_p, c, load, rank, hk1, hk2, hp1, hp2, ht1, ht2, tol
             asrc[m], adst[m] = k, t
             m += 1
     for p in range(n_p):
+        col = 0.0
+        for k in range(n_k):
+            col += c[k, p]
+        if col > cap_p[p] * (1.0 + 1e-12) + 1e-12:
+            return False
         if not cap_p[p] > 0:
             continue
         r1, r2 = hp1[p] - ht1, hp2[p] - ht2
