@@ -27,6 +27,7 @@ LAYERS = {
     "participation": 2,
     "products": 2,
     "clearing": 2,
+    "events": 2,
     "dispatch": 2,
     "reference": 2,
     "site": 3,

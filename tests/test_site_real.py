@@ -216,6 +216,24 @@ def test_sample_site_runs_backtest_and_offer(real_store, tmp_path):
     assert len(js["hours"]) == 24 and js["date"] == "2025-04-10"
 
 
+def test_uri_reserve_income_is_stated_as_an_upper_bound(real_store):
+    """Winter Storm Uri's EEA 3 (2021-02-15..19): the RRS / Non-Spin income of those days is
+    named with its share, because Load Resources carrying reserves may be deployed in an EEA."""
+    cfg = load_site(EX)
+    res = run_backtest(cfg, "2021-01-01", "2021-04-01", store=real_store, strategies=["month_hour_out_of_sample"])
+    bt = res["_backtest"]
+    h = bt.hourly_frame("month_hour_out_of_sample")
+    days = bt.prepared.hourly["local_date"].to_numpy("datetime64[D]")
+    eea = (days >= np.datetime64("2021-02-15")) & (days <= np.datetime64("2021-02-19"))
+    part = bt.participation["month_hour_out_of_sample"]
+    j = [i for i, q in enumerate(bt.prepared.products) if q in ("RRS", "NSPIN")]
+    share = part[eea][:, :, j].sum() / part.sum()
+    assert len(h) == len(days) and share > 0.5  # most of the quarter's participation P&L
+    note = next(n for n in res["notes"] if "EEA days" in n)
+    assert note.startswith(f"month_hour_out_of_sample: {share:.0%} of the participation P&L")
+    assert "2021-02-15..2021-02-19 EEA 3" in note and "upper bound" in note
+
+
 def test_sample_site_ensemble_on_the_store_resumes_and_matches_the_engine(real_store, tmp_path):
     import json
 

@@ -31,7 +31,8 @@ try:
 except PackageNotFoundError:  # running from a source tree that was never installed
     __version__ = "0+unknown"
 
-_SUBMODULES = ("casestudy", "config", "data", "dispatch", "dynamics", "mining", "participation", "reference")
+_SUBMODULES = ("casestudy", "clearing", "config", "data", "dispatch", "dynamics", "events", "mining", "participation", "products",
+               "reference", "site", "studies")
 
 
 def __getattr__(name: str):

@@ -172,6 +172,38 @@ def price_impact_function(spec: str | None):
     return f, texts
 
 
+def emergency_notes(cfg: SiteConfig, bt) -> list[str]:
+    """Sentences for every strategy that earned part of its participation P&L on a documented
+    ERCOT Energy Emergency Alert day (:func:`gridminer.events.eea_days`) with RRS, ECRS or
+    Non-Spin offered: Load Resources carrying these reserves may be deployed (curtailed) in an
+    EEA, which flat deployment rates of these products do not model."""
+    from gridminer.events import STRESS_EVENTS, eea_days
+
+    p = bt.prepared
+    reserves = [j for j, q in enumerate(p.products) if q in ("RRS", "ECRS", "NSPIN")]
+    if not reserves:
+        return []
+    days = p.hourly["local_date"].to_numpy("datetime64[D]")
+    on = np.isin(days, eea_days().to_numpy("datetime64[D]"))
+    if not on.any():
+        return []
+    hit = sorted({f"{a}..{b} {k}" for a, b, k, _ in STRESS_EVENTS if str(k).startswith("EEA")
+                  and np.isin(pd.date_range(a, b).to_numpy("datetime64[D]"), days).any()})
+    rates = ", ".join(f"{p.products[j]} {cfg.products.rate(p.products[j]):+g}" for j in reserves)
+    out = []
+    for s in bt.strategies:
+        part = bt.participation[s]
+        res = part[:, :, reserves].sum(axis=(1, 2))
+        total = float(part.sum())
+        if total <= 0 or not (res[on] != 0).any():
+            continue
+        share = float(res[on].sum()) / total
+        out.append(f"{s}: {share:.0%} of the participation P&L is RRS/ECRS/Non-Spin income on ERCOT EEA days "
+                   f"({'; '.join(hit)}); Load Resources carrying these reserves may be deployed (curtailed) in an "
+                   f"EEA, which the flat deployment rates ({rates}) do not model: that income is an upper bound")
+    return out
+
+
 def run_backtest(cfg: SiteConfig, start, end, out=None, *, strategies=None, store=None, frames=None,
                  price_impact: str | None = None, source: str | None = None) -> dict:
     """Backtest a site over ``[start, end)`` and (with ``out``) write every output.
@@ -194,6 +226,7 @@ def run_backtest(cfg: SiteConfig, start, end, out=None, *, strategies=None, stor
             notes.append(f"{r['strategy']}: the top 1 % of days ({r['top_1pct_days']}) made {r['top_1pct_share']:.0%} of the "
                          f"participation profit, the best day ({r['best_day']}) {r['best_day_share']:.0%}: the result rests on a few "
                          "extreme days")
+    notes += emergency_notes(cfg, bt)
     assume = assumptions(cfg)
     if impact is not None:  # one sentence per product (each names its product; the last strategy's hour counts)
         said = {t.split(":", 1)[0]: t for t in impact_texts if t}
