@@ -75,13 +75,16 @@ def _sparse_sort_1d(delta, x_lo, x_hi, x):
 
 
 @njit(cache=True)
+def _work(m):
+    """State and bound arrays of the two benchmark loops: d (zeros), x, x_lo, x_hi."""
+    return np.zeros(m), np.empty(m), np.empty(m), np.empty(m)
+
+
+@njit(cache=True)
 def _run_sort(delta, c_up, c_dn, r_lo, r_hi):
     n_ep, n_t = delta.shape
     m = c_up.shape[0]
-    d = np.zeros(m)
-    x = np.empty(m)
-    x_lo = np.empty(m)
-    x_hi = np.empty(m)
+    d, x, x_lo, x_hi = _work(m)
     total = 0.0
     for e in range(n_ep):
         d[:] = 0.0
@@ -104,10 +107,7 @@ def _run_kept(delta, c_up, c_dn, r_lo, r_hi):
     """Same loop as :func:`_run_sort` with gridminer's sparse kernel (kept order)."""
     n_ep, n_t = delta.shape
     m = c_up.shape[0]
-    d = np.zeros(m)
-    x = np.empty(m)
-    x_lo = np.empty(m)
-    x_hi = np.empty(m)
+    d, x, x_lo, x_hi = _work(m)
     perm, key, iwork = _kernels._sparse_state(m)
     total = 0.0
     for e in range(n_ep):

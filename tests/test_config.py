@@ -28,16 +28,15 @@ def test_unknown_key_names_file_and_field(tmp_path):
         load_toml(Run, bad)
 
 
-def test_wrong_type_and_bad_toml(tmp_path):
-    bad = tmp_path / "t.toml"
-    bad.write_text('capacity_mw = "ten"\n')
-    with pytest.raises(ConfigError, match="capacity_mw"):
-        load_toml(Run, bad)
-    bad.write_text("capacity_mw = = 3\n")
-    with pytest.raises(ConfigError, match="not valid TOML"):
-        load_toml(Run, bad)
-    with pytest.raises(ConfigError, match="not found"):
-        load_toml(Run, tmp_path / "missing.toml")
+@pytest.mark.parametrize(("text", "message"), [('capacity_mw = "ten"\n', "capacity_mw"),
+                                               ("capacity_mw = = 3\n", "not valid TOML"),
+                                               (None, "not found")])
+def test_wrong_type_bad_toml_and_missing_file(tmp_path, text, message):
+    path = tmp_path / "t.toml"
+    if text is not None:
+        path.write_text(text)
+    with pytest.raises(ConfigError, match=message):
+        load_toml(Run, path)
 
 
 def test_failed_save_keeps_previous_file(tmp_path, monkeypatch):

@@ -248,6 +248,7 @@ def test_sample_site_ensemble_on_the_store_resumes_and_matches_the_engine(real_s
     js = json.loads(r.stdout[r.stdout.index("{"):])
     assert js["runs"][0]["computed"] == 3 and js["span"]["used"] == ["2024-03-01", "2024-05-31"]
     rows = pd.read_csv(tmp_path / "ens" / "site_ensemble.csv")
+    assert (tmp_path / "ens" / "site_ensemble.png").stat().st_size > 10_000
     # scenario 2 through the engine by hand: the same total (the April 2024 halving is inside the span)
     cfg = load_site(EX)
     h, _ = study_table(cfg, "2024-03-01", "2024-06-01", store=real_store)

@@ -6,18 +6,8 @@ from pathlib import Path
 
 import typer
 
-from gridminer.cli._common import (
-    CHUNK_SIZE,
-    NO_PROGRESS,
-    SCHEDULER,
-    WORKERS,
-    console,
-    finish_study,
-    print_json,
-    study_run_kwargs,
-    user_errors,
-    with_verbosity,
-)
+from gridminer.cli import _common as common
+from gridminer.cli._common import console, print_json, user_errors, with_verbosity
 
 app = typer.Typer(help="A mining site in ERCOT: backtest every strategy, or write tomorrow's offer.", no_args_is_help=True)
 
@@ -133,10 +123,10 @@ def ensemble_cmd(
     deployment_up: str = typer.Option("-0.3,-0.05", "--deployment-up", help="Uniform range of the Reg-Up deployment rate [-]."),
     deployment_dn: str = typer.Option("0.1,0.4", "--deployment-dn", help="Uniform range of the Reg-Down deployment rate [-]."),
     store: Path = typer.Option(None, "--store", help="Store folder."),
-    scheduler: str = SCHEDULER,
-    workers: int = WORKERS,
-    chunk_size: int = CHUNK_SIZE,
-    quiet: bool = NO_PROGRESS,
+    scheduler: str = common.SCHEDULER,
+    workers: int = common.WORKERS,
+    chunk_size: int = common.CHUNK_SIZE,
+    quiet: bool = common.NO_PROGRESS,
     as_json: bool = typer.Option(False, "--json", help="Print the quantile table as JSON on stdout."),
 ) -> None:
     """Scenario ensemble of the site backtest (BTC price paths, fee share, deployment draws), one task per scenario."""
@@ -144,23 +134,23 @@ def ensemble_cmd(
 
     import pandas as pd
 
-    from gridminer.cli._common import check_out_dir, parse_floats
     from gridminer.data.outputs import json_ready, write_csv
     from gridminer.site import load_site
     from gridminer.site.engine import STRATEGIES
     from gridminer.site.run import assumptions, study_table
     from gridminer.studies import ensembles as E
+    from gridminer.studies.figures import plot_site_ensemble
     from gridminer.studies.runner import canonical_json, run_study
 
     q = None
     with user_errors():
-        check_out_dir(out)
+        common.check_out_dir(out)
         cfg = load_site(site)
         if strategy not in STRATEGIES:
             raise ValueError(f"--strategy: expected one of {', '.join(STRATEGIES)}, got {strategy!r}")
-        draw = {"btc_vol_per_day": btc_vol_per_day, "fee_share": parse_floats("--fee-share", fee_share),
-                "deployment_up": parse_floats("--deployment-up", deployment_up),
-                "deployment_dn": parse_floats("--deployment-dn", deployment_dn)}
+        draw = {"btc_vol_per_day": btc_vol_per_day, "fee_share": common.parse_floats("--fee-share", fee_share),
+                "deployment_up": common.parse_floats("--deployment-up", deployment_up),
+                "deployment_dn": common.parse_floats("--deployment-dn", deployment_dn)}
         E.site_ensemble_tasks(scenarios, seed=seed, **draw)  # bad ranges are refused before the data is read
         hourly, span = study_table(cfg, start, end, store=store)
         site_id = hashlib.sha256(canonical_json(cfg.model_dump(mode="json")).encode()).hexdigest()[:12]
@@ -175,17 +165,24 @@ def ensemble_cmd(
         conf = json_ready({"site": cfg.model_dump(mode="json"), "span": span, "strategy": strategy, "scenarios": scenarios,
                            "seed": seed, "data": data_id, "assumptions": assumptions(cfg), "notes": notes})
         report = run_study(tasks, out, study=E.SITE_STUDY, config=conf, context=E.SiteEnsembleContext(cfg, hourly, strategy),
-                           **study_run_kwargs(scheduler, workers, chunk_size, quiet))
+                           **common.study_run_kwargs(scheduler, workers, chunk_size, quiet))
         rows = report.read()
         if len(rows):
             rows = rows.drop(columns=["task_key"]).sort_values("scenario").reset_index(drop=True)
             q = E.site_quantiles(rows)
             write_csv(out / "site_ensemble.csv", rows)
             write_csv(out / "quantiles.csv", q)
+            plot_site_ensemble(rows, out / "site_ensemble.png", notes=[
+                f"{cfg.name}; operating days {span['used'][0]} .. {span['used'][1]} (Central time); strategy {strategy}; "
+                f"seed {seed}", *notes,
+                "the site as described (a scenario overrides the BTC price path, fee share and Reg deployment): "
+                + "; ".join(assumptions(cfg))],
+                title=f"{cfg.name}: P&L over {len(rows)} seeded scenarios ({span['used'][0]} .. {span['used'][1]})")
             if not as_json:
                 _print_quantiles(cfg.name, span, q, notes, assumptions(cfg))
-            console.print(f"wrote {out}/site_ensemble.csv, quantiles.csv ({len(rows)} scenarios)", highlight=False)
-    finish_study([report], as_json, {"span": span, "notes": notes, "assumptions": assumptions(cfg),
+            console.print(f"wrote {out}/site_ensemble.csv, quantiles.csv, site_ensemble.png ({len(rows)} scenarios)",
+                          highlight=False)
+    common.finish_study([report], as_json, {"span": span, "notes": notes, "assumptions": assumptions(cfg),
                                      "quantiles": [] if q is None else json_ready(q.to_dict(orient="records"))})
 
 

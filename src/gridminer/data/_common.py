@@ -420,28 +420,34 @@ def check_years(name: str, idx, text, field: str, where: Where) -> None:
                               f"{YEARS[0]}-{YEARS[1]}", row=where(i))
 
 
-def parse_utc_iso(name: str, values, field: str, where: Where) -> pd.DatetimeIndex:
-    """Parse ISO-8601 UTC time stamps (``2022-01-01T06:00:00Z``) strictly."""
-    s = pd.Series(values).astype(str).str.strip()
-    out = pd.to_datetime(s, utc=True, errors="coerce", format="ISO8601")
+def parse_iso_strict(name: str, values, label: str, expected: str, where: Where, *, field: str | None = None,
+                     utc: bool = False) -> tuple[pd.Series, pd.DatetimeIndex]:
+    """ISO-8601 text to time stamps, refusing the first unparsable one or one outside :data:`YEARS`.
+
+    Returns the stripped text and the parsed index (tz-aware UTC with ``utc=True``, else as
+    written). The error reads ``"{label}: expected {expected}, got ..."`` with the row;
+    ``field`` names the column in the year check (default ``label``).
+    """
+    s = pd.Series(np.asarray(values, dtype=object)).astype(str).str.strip()
+    out = pd.to_datetime(s, utc=utc, errors="coerce", format="ISO8601")
     bad = out.isna().to_numpy()
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
-        raise DataFormatError(name, f"field {field!r}: expected an ISO-8601 UTC time stamp, got {show(s.iloc[i])}", row=where(i))
-    check_years(name, out, s, field, where)
-    return pd.DatetimeIndex(out).astype(NS_UTC)
+        raise DataFormatError(name, f"{label}: expected {expected}, got {show(s.iloc[i])}", row=where(i))
+    idx = pd.DatetimeIndex(out)
+    check_years(name, idx, s, field or label, where)
+    return s, idx
+
+
+def parse_utc_iso(name: str, values, field: str, where: Where) -> pd.DatetimeIndex:
+    """Parse ISO-8601 UTC time stamps (``2022-01-01T06:00:00Z``) strictly."""
+    _, out = parse_iso_strict(name, values, f"field {field!r}", "an ISO-8601 UTC time stamp", where, field=field, utc=True)
+    return out.astype(NS_UTC)
 
 
 def parse_daily_dates(name: str, values, field: str, where: Where) -> pd.DatetimeIndex:
     """Parse ``YYYY-MM-DD`` or ``YYYY-MM-DD 00:00:00`` dates to UTC midnight (ns)."""
-    s = pd.Series(values).astype(str).str.strip()
-    out = pd.to_datetime(s, errors="coerce", format="ISO8601")
-    bad = out.isna().to_numpy()
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
-        raise DataFormatError(name, f"field {field!r}: expected a date YYYY-MM-DD, got {show(s.iloc[i])}", row=where(i))
-    idx = pd.DatetimeIndex(out)
-    check_years(name, idx, s, field, where)
+    s, idx = parse_iso_strict(name, values, f"field {field!r}", "a date YYYY-MM-DD", where, field=field)
     if idx.tz is not None:
         idx = idx.tz_convert("UTC").tz_localize(None)
     notmid = idx != idx.normalize()

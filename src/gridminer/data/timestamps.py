@@ -45,6 +45,7 @@ from gridminer.data._common import (
     check_years,
     csv_lines,
     label,
+    parse_iso_strict,
     show,
 )
 
@@ -235,14 +236,7 @@ def local_start_to_ercot(local_start, *, interval_minutes: int = 60, source: str
     (delivery_date, hour_ending, interval_number) : tuple of arrays
     """
     where = where or csv_lines()
-    s = pd.Series(np.asarray(local_start, dtype=object)).astype(str).str.strip()
-    t = pd.to_datetime(s, errors="coerce", format="ISO8601")
-    bad = t.isna().to_numpy()
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
-        raise DataFormatError(source, f"local time stamp: expected YYYY-MM-DD HH:MM[:SS], got {show(s.iloc[i])}", row=where(i))
-    t = pd.DatetimeIndex(t)
-    check_years(source, t, s, "local time stamp", where)
+    s, t = parse_iso_strict(source, local_start, "local time stamp", "YYYY-MM-DD HH:MM[:SS]", where)
     if t.tz is not None:
         t = t.tz_localize(None)
     he = t.hour.to_numpy() + 1

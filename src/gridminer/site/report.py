@@ -16,6 +16,24 @@ from gridminer.site.engine import STRATEGY_LABELS
 __all__ = ["figure_annual", "figure_cumulative", "write_report"]
 
 
+def _axes():
+    """A new figure and axes of the page's size (Agg backend)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt.subplots(figsize=(8, 4.2))
+
+
+def _finish(fig, ax, results, *, bottom: float):
+    """Legend, room for the footer, and the footer stating the site, span and assumptions."""
+    ax.legend(fontsize=7)
+    fig.subplots_adjust(bottom=bottom)
+    _footer(fig, results)
+    return fig
+
+
 def _footer(fig, results) -> None:
     text = (f"{results['site']}; operating days {results['span']['used'][0]} .. {results['span']['used'][1]} (Central time). "
             + " | ".join(results["assumptions"][:2]))
@@ -24,12 +42,7 @@ def _footer(fig, results) -> None:
 
 def figure_annual(per_year: pd.DataFrame, results: dict):
     """Bar chart: participation P&L per year and strategy [$] (relative to mining with curtailment)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(8, 4.2))
+    fig, ax = _axes()
     piv = per_year.pivot(index="year", columns="strategy", values="participation_usd")
     cols = [c for c in piv.columns if c not in ("never", "mine_only", "mine_with_curtailment")]
     x = np.arange(len(piv.index))
@@ -39,20 +52,12 @@ def figure_annual(per_year: pd.DataFrame, results: dict):
     ax.set_xticks(x + 0.4 - width / 2, [str(y) for y in piv.index])
     ax.set_ylabel("participation P&L [k$]")
     ax.set_title("Ancillary-service participation per year (over mining with curtailment)")
-    ax.legend(fontsize=7)
-    fig.subplots_adjust(bottom=0.2)
-    _footer(fig, results)
-    return fig
+    return _finish(fig, ax, results, bottom=0.2)
 
 
 def figure_cumulative(bt, results: dict):
     """Cumulative participation P&L of each offering strategy over the period [$]."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(8, 4.2))
+    fig, ax = _axes()
     t = bt.prepared.hourly.index.tz_convert(MARKET_TZ)
     for s in bt.strategies:
         if s in ("never", "mine_only", "mine_with_curtailment"):
@@ -60,10 +65,7 @@ def figure_cumulative(bt, results: dict):
         ax.plot(t, np.cumsum(bt.participation[s].sum(axis=(1, 2))) / 1e3, label=STRATEGY_LABELS.get(s, s), lw=1)
     ax.set_ylabel("cumulative participation P&L [k$]")
     ax.set_xlabel("Central time")
-    ax.legend(fontsize=7)
-    fig.subplots_adjust(bottom=0.22)
-    _footer(fig, results)
-    return fig
+    return _finish(fig, ax, results, bottom=0.22)
 
 
 def _b64(fig) -> str:

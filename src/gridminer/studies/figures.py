@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["plot_contingency_advantage", "plot_contingency_coverage", "plot_montecarlo"]
+__all__ = ["plot_contingency_advantage", "plot_contingency_coverage", "plot_montecarlo", "plot_site_ensemble"]
 
 
 def _plt():
@@ -16,6 +16,11 @@ def _plt():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def _t(text: str) -> str:
+    """Text for matplotlib: a literal dollar sign, not mathtext."""
+    return str(text).replace("$", r"\$")
 
 
 def _save(fig, path):
@@ -109,4 +114,31 @@ def plot_montecarlo(results, path=None):
     n = results["trace"].nunique() if "trace" in results else len(results)
     fig.suptitle(f"Monte Carlo dispatch over {n} SYNTHETIC frequency traces (Ornstein-Uhlenbeck, open loop)",
                  fontsize=10)
+    return _save(fig, path)
+
+
+def plot_site_ensemble(rows, path=None, *, title: str = "", notes=()):
+    """Distribution over scenarios of a site's P&L [k$]: total (mining + participation + block)
+    and participation alone, with the mean and the 5 / 95 % quantiles marked; ``notes`` (span,
+    scenario method, assumptions) are printed under the axes."""
+    import textwrap
+
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
+    for ax, (c, lab) in zip(axes, (("total_usd", "total P&L"), ("participation_usd", "participation P&L (over mining)"))):
+        v = rows[c].to_numpy(float) / 1e3
+        v = v[np.isfinite(v)]
+        ax.hist(v, bins=min(40, max(5, v.size // 5)), color="#4c72b0", alpha=0.85)
+        for q, ls in ((np.quantile(v, 0.05), ":"), (v.mean(), "-"), (np.quantile(v, 0.95), ":")):
+            ax.axvline(q, color="k", lw=0.9, ls=ls)
+        ax.xaxis.set_major_locator(plt.MaxNLocator(5))
+        ax.set_xlabel(_t(f"{lab} [k$]"))
+        ax.set_ylabel("scenarios")
+        ax.set_title(_t(f"{lab}: mean {v.mean():,.0f} k$, 5-95 % {np.quantile(v, 0.05):,.0f} to "
+                        f"{np.quantile(v, 0.95):,.0f} k$"), fontsize=8)
+        ax.grid(alpha=0.3)
+    fig.suptitle(_t(title or f"Site backtest over {len(rows)} seeded scenarios"), fontsize=10)
+    text = _t("\n".join(textwrap.fill(n, 170) for n in notes))
+    if text:
+        fig.text(0.01, -0.02, text, fontsize=6, va="top", ha="left")
     return _save(fig, path)
