@@ -112,6 +112,16 @@ def run_processes(chunks, context, n_workers, retries, sink):
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
+    seen = set()
+    for fn, items in chunks:  # each task function (and a chunk of its parameters) must reach a worker
+        if id(fn) not in seen:
+            seen.add(id(fn))
+            try:
+                pickle.dumps((fn, items[:1]))
+            except (pickle.PicklingError, AttributeError, TypeError, ImportError) as exc:
+                raise ValueError(f"tasks could not be sent to the worker processes ({type(exc).__name__}: {exc}); task "
+                                 "functions and the context must be picklable (functions defined at module level), or "
+                                 "use --scheduler serial") from exc
     attempts = {i: 1 for i in range(len(chunks))}
     pending = list(range(len(chunks)))
     window = 4 * n_workers
