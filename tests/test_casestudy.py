@@ -189,7 +189,7 @@ def _perturb_future(f, cut, *, deployments=False):
 
 
 def test_out_of_sample_energy_from_machine_uses_difficulty_known_at_offer(demo_frames):
-    """Review #1: doubling the difficulty (and BTC, prices, DAM) from day `cut` on leaves every
+    """doubling the difficulty (and BTC, prices, DAM) from day `cut` on leaves every
     out-of-sample decision up to and including day `cut` unchanged (J/TH energy, DAM electricity)."""
     cut = pd.Timestamp("2021-06-15")
     h = _rebuild(demo_frames)
@@ -211,7 +211,7 @@ def test_out_of_sample_energy_from_machine_uses_difficulty_known_at_offer(demo_f
 
 
 def test_out_of_sample_measured_deployment_uses_only_days_before_the_offer(demo_frames):
-    """Review #2: tripling the measured deployments (and every other series) from day `cut` on
+    """tripling the measured deployments (and every other series) from day `cut` on
     leaves the out-of-sample and CVaR decisions up to day `cut` unchanged, while the
     full-span (in-sample) expected rate does move."""
     cut = pd.Timestamp("2021-06-15")

@@ -91,7 +91,7 @@ def test_mean_165_after_feb_2021_per_reading(real, dep):
     }
     assert d["per_hour_from_2021-02"]["n"] == 16776 and d["per_hour_from_2021-02"]["n_positive"] == 2757
     assert d["month_hour_cells_from_2021-02"]["n"] == 23 * 24
-    from gridminer.casestudy.reproduce import _findings
+    from gridminer.casestudy.findings import findings as _findings
 
     f = _findings({"potential_profit_definitions": d}, paper.potential_profit(real, Economics(), dep), None, None,
                   None)["mean_potential_profit_after_split_usd_per_mw"]
@@ -102,8 +102,8 @@ def test_mean_165_after_feb_2021_per_reading(real, dep):
 def test_six_million_per_year_for_10_mw_both_readings(real, dep):
     """Paper: "for an average cleared Reg-Up capacity of 10 MW, a mining facility can net over
     $6M/yr". Per 10 MW of facility capacity: $5.80M (does not hold); per 10 MW actually cleared
-    (about half the hours are 'neither'): $11.66M (holds). Review #4."""
-    from gridminer.casestudy.reproduce import _findings
+    (about half the hours are 'neither'): $11.66M (holds)."""
+    from gridminer.casestudy.findings import findings as _findings
 
     r = sweep(real, dep, [np.nan], [150.0], [50.0])
     sw = {"historical_btc_avg_profit_usd_per_mw_h": float(r.avg_profit_usd_per_mw_h.ravel()[0]),
@@ -137,7 +137,7 @@ def test_regup_vs_regdn_separated_by_hour_of_day(real, dep):
     # hour of day beats chance and month of year, but the year-month (BTC regime) separates more
     assert s["excess_over_null"]["hour"] > s["excess_over_null"]["month"]
     assert s["best_key"] == "year_month"
-    from gridminer.casestudy.reproduce import _findings
+    from gridminer.casestudy.findings import findings as _findings
 
     f = _findings({"choice_separation": {"Historical BTC": s}, "choice_shares": {}}, None, {"Historical BTC": grid}, None,
                   None)["regup_vs_regdn_separated_by_hour"]

@@ -225,7 +225,7 @@ def test_config_overrides_reach_the_results(tmp_path):
 
 
 def test_sweeps_follow_dam_electricity_and_carry_their_own_note(tmp_path):
-    """Review #6: with electricity_source = "dam" the base-case sweeps use the hourly DAM price
+    """with electricity_source = "dam" the base-case sweeps use the hourly DAM price
     (the electricity sweep stays flat by construction), and sweep figures do not carry the
     base case's footer."""
     runs = {}

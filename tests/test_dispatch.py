@@ -135,7 +135,7 @@ def test_deployment_rates_hand():
 
 
 def test_tracking_error_mwh_is_the_dispatch_shortfall_energy():
-    """Review D3: tracking_error_mwh is the energy by which the held dispatch misses the
+    """tracking_error_mwh is the energy by which the held dispatch misses the
     integral-droop request (capped at capacity), not sum |Delta - sum(x)| * 4 s."""
     # 10 MW Reg-Down, ramp 0.5 MW/s = 2 MW per step; Delta = +5 MW per step for 10 steps
     fleet = Fleet(["a"], [10.0], [10.0], [0.5], [0.5])
@@ -161,7 +161,7 @@ def test_tracking_error_mwh_is_the_dispatch_shortfall_energy():
 
 
 def test_fairness_per_direction_is_not_diluted_by_unused_capacity():
-    """Review D3: equal Reg-Up deployment is fair even though Reg-Down stayed unused."""
+    """equal Reg-Up deployment is fair even though Reg-Down stayed unused."""
     # both facilities deliver Reg-Up equally (equitable, same headroom); "b" also has Reg-Down
     fleet = Fleet(["a", "b"], [10.0, 10.0], [0.0, 30.0], [100.0, 100.0], [100.0, 100.0])
     r = replay(np.full(900, 59.95), fleet, "equitable", beta_mw_per_hz=1e4)
@@ -173,7 +173,7 @@ def test_fairness_per_direction_is_not_diluted_by_unused_capacity():
 
 
 def test_one_way_facility_is_flagged_and_logged(caplog):
-    """Review D6: a Reg-Up-only facility with ramp_dn = 0 can never come back from Reg-Up."""
+    """a Reg-Up-only facility with ramp_dn = 0 can never come back from Reg-Up."""
     import logging
 
     fleet = Fleet(["up_only", "both"], [20.0, 10.0], [0.0, 10.0], [1.0, 1.0], [0.0, 1.0])
@@ -257,7 +257,7 @@ def test_controller_is_the_batch_path(rule):
 
 
 def test_required_change_one_formula_for_batch_and_controller():
-    """Review D4: one implementation of Eq. dispatch; the batch Delta, the controller's Delta and
+    """one implementation of Eq. dispatch; the batch Delta, the controller's Delta and
     the formula written out in numpy agree bit for bit, inside and outside the deadband."""
     f = synthetic_frequency(3000, seed=5, sigma_hz=0.05)
     f[:3] = [60.0, 60.036, 59.964]  # on the window edges

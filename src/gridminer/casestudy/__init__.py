@@ -12,7 +12,8 @@ Modules (pure computation unless noted):
 - :mod:`~gridminer.casestudy.sweeps` -- BTC × MWh/BTC × electricity sweeps (compiled kernel);
 - :mod:`~gridminer.casestudy.paper` -- the numbers behind each table and figure;
 - :mod:`~gridminer.casestudy.demo` -- the seeded SYNTHETIC market of ``--demo``;
-- :mod:`~gridminer.casestudy.figures`, :mod:`~gridminer.casestudy.report` -- output;
+- :mod:`~gridminer.casestudy.figures`, :mod:`~gridminer.casestudy.outputs`,
+  :mod:`~gridminer.casestudy.report` -- output;
 - :mod:`~gridminer.casestudy.reproduce` -- the pipeline behind ``gridminer reproduce``.
 """
 

@@ -46,6 +46,20 @@ def _pct(v, nd=0) -> str:
     return "n/a" if v is None else f"{100 * v:.{nd}f} %"
 
 
+def _table(head: list[str], rows: list[list[str]], text_cols: tuple[int, ...] = (0,)) -> str:
+    """An HTML table from header cells and rows of cells (both already HTML); every column not in
+    ``text_cols`` is right-aligned as a number."""
+    th = "".join(f"<th>{h}</th>" for h in head)
+    body = "".join("<tr>" + "".join(f"<td>{c}</td>" if j in text_cols else f'<td class="num">{c}</td>'
+                                    for j, c in enumerate(r)) + "</tr>" for r in rows)
+    return f"<table><tr>{th}</tr>{body}</table>"
+
+
+def _by_year(label: str, values: dict, years: list, fmt) -> list[str]:
+    """One table row: a label, then ``fmt(values[y])`` for each year ("–" where a year is absent)."""
+    return [label] + [fmt(values[y]) if y in values else "–" for y in years]
+
+
 def finding_sentences(r: dict) -> list[tuple[str, str, str]]:
     """``(paper claim, verdict word, sentence with the numbers)`` per finding of ``results["findings"]``."""
     f = r.get("findings") or {}
@@ -102,15 +116,14 @@ def finding_sentences(r: dict) -> list[tuple[str, str, str]]:
     return out
 
 
-def _row(label, d, money) -> str:
-    ci, ciw = d.get("ci95"), d.get("ci95_without_storm")
+def _row(label, d, money) -> list[str]:
+    def ci(c):
+        return "n/a" if not c else money(c[0]) + " – " + money(c[1])
+
     years = " · ".join(f"{y}: {money(v)}" for y, v in (d.get("by_year") or {}).items())
-    return (f"<tr><td>{_e(label)}</td><td class=\"num\">{money(d['mean'])}</td>"
-            f"<td class=\"num\">{'n/a' if not ci else money(ci[0]) + ' – ' + money(ci[1])}</td>"
-            f"<td class=\"num\">{money(d['mean_without_storm'])}</td>"
-            f"<td class=\"num\">{'n/a' if not ciw else money(ciw[0]) + ' – ' + money(ciw[1])}</td>"
-            f"<td class=\"num\">{_pct(d['storm_share_of_total'])}</td><td class=\"num\">{_pct(d['top_1pct_hours_share'])}</td>"
-            f"<td class=\"num\">{_pct(d['top_1pct_days_share'])}</td><td><small>{years}</small></td></tr>")
+    return [_e(label), money(d["mean"]), ci(d.get("ci95")), money(d["mean_without_storm"]),
+            ci(d.get("ci95_without_storm")), _pct(d["storm_share_of_total"]), _pct(d["top_1pct_hours_share"]),
+            _pct(d["top_1pct_days_share"]), f"<small>{years}</small>"]
 
 
 def storm_section(r: dict, labels: dict | None = None) -> str:
@@ -140,9 +153,8 @@ def storm_section(r: dict, labels: dict | None = None) -> str:
         f"At $20k/BTC the sweep's average is {_usd(sw['avg_profit_usd_per_mw_h'][i20], 2)}/MW per hour with the storm and "
         f"{_usd(sw['avg_profit_usd_per_mw_h_without_storm'][i20], 2)} without; at $100k/BTC "
         f"{_usd(sw['avg_profit_usd_per_mw_h'][i100], 2)} and {_usd(sw['avg_profit_usd_per_mw_h_without_storm'][i100], 2)}.</p>"
-        "<table><tr><th>headline</th><th>mean</th><th>95 % CI</th><th>without Uri</th><th>95 % CI without</th>"
-        "<th>Uri share of total</th><th>top 1 % hours</th><th>top 1 % days</th><th>by year</th></tr>"
-        + "".join(rows) + "</table>"
+        + _table(["headline", "mean", "95 % CI", "without Uri", "95 % CI without", "Uri share of total",
+                  "top 1 % hours", "top 1 % days", "by year"], rows, text_cols=(0, 8)) +
         f"<p class=\"note\">Same hourly decisions, storm hours left out of the mean (except the re-decided sweep). Confidence "
         f"intervals: {_e(boot['method'])}, {boot['replicates']} replicates, seed {boot['seed']} (config "
         "<code>bootstrap_seed</code>). A share of the total above 100 % means the rest of the span lost money.</p>")
@@ -153,14 +165,11 @@ def sensitivity_section(r: dict) -> str:
     s = r.get("sensitivity")
     if not s:
         return ""
-    rows = "".join(
-        f"<tr><td>{_e(v['deployment'])}</td><td>{_e(v['electricity'])}</td><td>{_e(v['energy'])}</td>"
-        f"<td class=\"num\">{_usd(v['annual_profit_10mw_usd'])}</td><td class=\"num\">{_usd(v['annual_profit_10mw_usd_without_storm'])}</td>"
-        f"<td class=\"num\">{_usd(v['mean_positive_r_from_split_usd_per_mw'])}</td>"
-        f"<td>{_e((v.get('separation') or {}).get('best_key') or '–')}</td></tr>" for v in s.values())
-    return ("<table><tr><th>deployment</th><th>electricity</th><th>energy per BTC</th><th>10 MW [$/yr]</th>"
-            "<th>10 MW without Uri</th><th>mean R*&gt;0 from 2021-02 [$/MW]</th><th>best Reg-Up/Down separator</th></tr>"
-            f"{rows}</table>")
+    rows = [[_e(v["deployment"]), _e(v["electricity"]), _e(v["energy"]), _usd(v["annual_profit_10mw_usd"]),
+             _usd(v["annual_profit_10mw_usd_without_storm"]), _usd(v["mean_positive_r_from_split_usd_per_mw"]),
+             _e((v.get("separation") or {}).get("best_key") or "–")] for v in s.values()]
+    return _table(["deployment", "electricity", "energy per BTC", "10 MW [$/yr]", "10 MW without Uri",
+                   "mean R*&gt;0 from 2021-02 [$/MW]", "best Reg-Up/Down separator"], rows, text_cols=(0, 1, 2, 6))
 
 
 def dispatch_section(r: dict) -> str:
@@ -180,8 +189,7 @@ def dispatch_section(r: dict) -> str:
             return "n/a"
         return _pct(v) if nd is None else f"{v:,.{nd}f}"
 
-    body = "".join(f"<tr><td>{_e(lab)}</td><td class=\"num\">{cell(eq.get(k), nd)}</td><td class=\"num\">{cell(sp.get(k), nd)}</td></tr>"
-                   for lab, k, nd in rows)
+    body = [[_e(lab), cell(eq.get(k), nd), cell(sp.get(k), nd)] for lab, k, nd in rows]
     fleet = ", ".join(f"{_e(f['name'])} ({f['c_up_mw']:g}/{f['c_dn_mw']:g} MW, {f['ramp_up_mw_per_s']:g} MW/s)" for f in d["fleet"])
     tr = d["trace"]
     return (f"<p>Trace: {_e(tr['label'])} ({tr['hours']:.0f} h, {tr['steps']:,} steps of 4 s). Fleet (stated, an illustration): "
@@ -190,7 +198,7 @@ def dispatch_section(r: dict) -> str:
             f"vs {eq['shortfall_mean_mw']:.1f} MW. The deployment rates this trace implies (ε_up {eq['deployment_rate_up']:.2f}, "
             f"ε_dn {eq['deployment_rate_dn']:.2f}) are far from Table I's −0.16/+0.25 because the synthetic trace is not "
             "ERCOT's: they show the method, not the market.</p>"
-            f"<table><tr><th>metric</th><th>equitable</th><th>sparse</th></tr>{body}</table>")
+            + _table(["metric", "equitable", "sparse"], body))
 
 
 def frequency_section(r: dict) -> str:
@@ -202,11 +210,10 @@ def frequency_section(r: dict) -> str:
     def rec(v):
         return "not in the run" if v is None else f"{v:.1f} s"
 
-    rows = "".join(
-        f"<tr><td>{_e(k)}</td><td class=\"num\">{m['nadir_hz']:.3f}</td><td class=\"num\">{rec(m['recovery_s_0036'])}</td>"
-        f"<td class=\"num\">{rec(m['recovery_s_001'])}</td><td class=\"num\">{rec((fr['metrics_ercot_sized'].get(k) or {}).get('recovery_s_001'))}</td>"
-        f"<td class=\"num\">{(fr['metrics_ercot_sized'].get(k) or {}).get('regulation_total_mw', float('nan')):,.0f}</td></tr>"
-        for k, m in fr["metrics"].items())
+    big = fr["metrics_ercot_sized"]
+    rows = [[_e(k), f"{m['nadir_hz']:.3f}", rec(m["recovery_s_0036"]), rec(m["recovery_s_001"]),
+             rec((big.get(k) or {}).get("recovery_s_001")),
+             f"{(big.get(k) or {}).get('regulation_total_mw', float('nan')):,.0f}"] for k, m in fr["metrics"].items()]
     holds = sum(bool(x["ranking_001"]) for x in fr["sweep"])
     holds_e = sum(bool(x["ranking_001"]) for x in fr["sweep_ercot_sized"])
     adv = sum(bool(x["miners_advantage_001"]) for x in fr["sweep"])
@@ -221,9 +228,9 @@ def frequency_section(r: dict) -> str:
             f"{fr['ercot_procured_mw']['up']:,.0f} MW up, ERCOT's 2022 mean procured Reg-Up). The miners recover at least 1 s "
             f"before ten-times-faster regulation in {adv} and {adv_e} cells respectively: the advantage needs a loss the 500 MW "
             "of miners can cover and a moderate AGC gain.</p>"
-            "<table><tr><th>scenario</th><th>nadir [Hz]</th><th>recovery ±0.036 Hz</th><th>recovery ±0.01 Hz</th>"
-            f"<th>ERCOT-sized: recovery ±0.01 Hz (600 s)</th><th>ERCOT-sized: regulation deployed [MW]</th></tr>{rows}</table>"
-            f"<p>Regulation ramp (paper: 1.50 MW/s up, 1.15 MW/s down from ERCOT's 4-s data): "
+            + _table(["scenario", "nadir [Hz]", "recovery ±0.036 Hz", "recovery ±0.01 Hz",
+                      "ERCOT-sized: recovery ±0.01 Hz (600 s)", "ERCOT-sized: regulation deployed [MW]"], rows) +
+            "<p>Regulation ramp (paper: 1.50 MW/s up, 1.15 MW/s down from ERCOT's 4-s data): "
             + (f"measured from the imported series: up {meas['ramp_up_mw_per_s']}, down {meas['ramp_dn_mw_per_s']} MW/s. "
                if meas else "<b>missing for the public data</b> (no 4-s deployment or frequency is public). ")
             + (f"On a SYNTHETIC closed-loop series with a true Reg-Up ramp of {demo['true_ramp_up_mw_per_s']:.2f} MW/s the "
@@ -238,23 +245,18 @@ def since_section(r: dict) -> str:
         return ""
     pr = sp["mean_price_usd_per_mw"]
     years = sorted({y for v in pr.values() for y in v})
-    head = "".join(f"<th>{_e(y)}</th>" for y in years)
-    rows = "".join(f"<tr><td>{_e(p)} mean price [$/MW]</td>" + "".join(f'<td class="num">{_usd(v.get(y), 2) if y in v else "–"}</td>'
-                                                                    for y in years) + "</tr>" for p, v in pr.items())
+    rows = [_by_year(f"{_e(p)} mean price [$/MW]", v, years, lambda x: _usd(x, 2)) for p, v in pr.items()]
     for key, lab in (("fixed_150_mwh_per_btc", "10 MW, 150 MWh/BTC"), ("machine", f"10 MW, {sp['machine_model']['name']}")):
         if key in sp:
-            v = sp[key]["annual_profit_10mw_usd_by_year"]
-            rows += f"<tr><td>{_e(lab)} [$/yr]</td>" + "".join(f'<td class="num">{_usd(v.get(y)) if y in v else "–"}</td>'
-                                                           for y in years) + "</tr>"
-            o = sp[key]["oos_annual_profit_usd_per_mw_by_year"]
-            rows += f"<tr><td>{_e(lab)}: out-of-sample rule [$/MW-yr]</td>" + "".join(
-                f'<td class="num">{_usd(o.get(y)) if y in o else "–"}</td>' for y in years) + "</tr>"
+            rows.append(_by_year(f"{_e(lab)} [$/yr]", sp[key]["annual_profit_10mw_usd_by_year"], years, _usd))
+            rows.append(_by_year(f"{_e(lab)}: out-of-sample rule [$/MW-yr]",
+                                 sp[key]["oos_annual_profit_usd_per_mw_by_year"], years, _usd))
     hv = sp["regup_mean_2024_before_after_halving"]
     return (f"<p>Span {_e(sp['span'][0])} to {_e(sp['span'][1])}; {_e(sp['electricity'])}; deployment {_e(sp['deployment'])}. "
             f"In 2024 Reg-Up averaged {_usd(hv['before'], 2)}/MW before the halving ({_e(sp['halving'])}) and "
             f"{_usd(hv['after'], 2)}/MW after it. The rows above use the paper's two products; the table below "
             "adds every product a Load Resource can sell.</p>"
-            f"<table><tr><th></th>{head}</tr>{rows}</table>{_site_engine_table(sp.get('site_engine'))}"
+            + _table([""] + [_e(y) for y in years], rows) + _site_engine_table(sp.get("site_engine")) +
             f"<p><b>Verdict.</b> {_e(sp['verdict'])}</p>")
 
 
@@ -264,22 +266,15 @@ def _site_engine_table(se: dict | None) -> str:
         return ""
     rule = se["per_year"]["month_hour_out_of_sample"]
     years = sorted(rule)
-    head = "".join(f"<th>{_e(y)}</th>" for y in years)
-    rows = ""
-    for p in se["products"]:
-        rows += f"<tr><td>{_e(p)}: out-of-sample rule [$]</td>" + "".join(
-            f'<td class="num">{_usd(rule[y][p + "_usd"])}</td>' for y in years) + "</tr>"
+    rows = [[f"{_e(p)}: out-of-sample rule [$]"] + [_usd(rule[y][p + "_usd"]) for y in years] for p in se["products"]]
     for s, lab in (("month_hour_out_of_sample", "all products: out-of-sample rule"),
                    ("perfect_foresight", "all products: perfect-foresight bound")):
         v = se["per_year"][s]
-        rows += f"<tr><td><b>{_e(lab)}</b> [$]</td>" + "".join(
-            f'<td class="num">{_usd(v[y]["participation_usd"])}</td>' for y in years) + "</tr>"
+        rows.append([f"<b>{_e(lab)}</b> [$]"] + [_usd(v[y]["participation_usd"]) for y in years])
     ann = se.get("annualised_participation_usd_by_year", {})
-    rows += "<tr><td>all products: out-of-sample rule, annualised [$/yr]</td>" + "".join(
-        f'<td class="num">{_usd(ann.get(y))}</td>' for y in years) + "</tr>"
+    rows.append(["all products: out-of-sample rule, annualised [$/yr]"] + [_usd(ann.get(y)) for y in years])
     mine = se["per_year"]["mine_only"]
-    rows += "<tr><td>mining only (no offers), net [$]</td>" + "".join(
-        f'<td class="num">{_usd(mine[y]["total_usd"])}</td>' for y in years) + "</tr>"
+    rows.append(["mining only (no offers), net [$]"] + [_usd(mine[y]["total_usd"]) for y in years])
     td = se["top_days"]
     share = td["top_1pct_share"]
     last = se["span"]["used"][1]
@@ -290,5 +285,5 @@ def _site_engine_table(se: dict | None) -> str:
             + (f"The top {td['top_1pct_days']} days (1 %) carry {share:.0%} of the rule's participation P&amp;L; "
                f"the best day, {_e(td['best_day'])}, {td['best_day_share']:.0%}. " if share == share else "")
             + " ".join(_e(n) for n in se["span"]["notes"]) + "</p>"
-            f"<table><tr><th></th>{head}</tr>{rows}</table>"
+            + _table([""] + [_e(y) for y in years], rows) +
             "<p class=\"note\">Assumptions: " + "; ".join(_e(a) for a in se["assumptions"]) + ".</p>")

@@ -244,18 +244,9 @@ def read_dam_spp(src, name: str | None = None) -> pd.DataFrame:
     DataFormatError
         Also for a workbook sheet not named as a month or without the report's header.
     """
-    name, data = open_source(src, name)
-    if data[:4] == XLSX_MAGIC:
-        sheets = _each_sheet(name, read_xlsx_sheets(data, name), SPP_LONG, "NP4-180-ER", expected_names=MONTHS)
-        df = _parse_spp_long(name, *_stack_sheets(sheets, SPP_LONG))
-        return finish("ercot_dam_spp", df, name)
-    if "interval_start_utc" in (sniff_header(data, 1) or [[]])[0]:
-        return read_tidy_hourly(data, name, series="ercot_dam_spp")
-    df = read_csv_text(name, data)
-    if "Geo" in df.columns:
-        return finish("ercot_dam_spp", _parse_vendor(name, df, "Day-Ahead Price in US Dollars", 60), name, origin="vendor")
-    out = _parse_spp_long(name, df, csv_lines())
-    return finish("ercot_dam_spp", out, name)
+    return _read_spp(src, name, "ercot_dam_spp", "NP4-180-ER", SPP_LONG, _parse_spp_long,
+                     ("Day-Ahead Price", "Day-Ahead Price in US Dollars"), 60,
+                     expected_names=MONTHS)
 
 
 def read_rtm_spp(src, name: str | None = None) -> pd.DataFrame:
@@ -267,19 +258,26 @@ def read_rtm_spp(src, name: str | None = None) -> pd.DataFrame:
     Dollars`` (sic; local 15-min interval starts, which cannot mark the repeated fall-back
     hour - such a file spanning a fall-back night raises).
     """
+    return _read_spp(src, name, "ercot_rtm_spp", "NP6-785-ER", RTM_LONG, _parse_rtm_long,
+                     ("Real-Time Price", "Real-Time Pricee in US Dollars"), 15)
+
+
+def _read_spp(src, name, series, report, columns, parse_long, vendor_col, vendor_minutes, expected_names=None):
+    """One reader of the settlement point price formats: ERCOT's ``report`` as a workbook
+    (sheets with ``columns``) or CSV (parsed by ``parse_long``), the vendor export (the price
+    column is the first starting ``vendor_col[0]``, else ``vendor_col[1]`` is required; local
+    interval starts of ``vendor_minutes``) and the tidy hourly CSV; returns the ``series`` frame."""
     name, data = open_source(src, name)
     if data[:4] == XLSX_MAGIC:
-        sheets = _each_sheet(name, read_xlsx_sheets(data, name), RTM_LONG, "NP6-785-ER")
-        df = _parse_rtm_long(name, *_stack_sheets(sheets, RTM_LONG))
-        return finish("ercot_rtm_spp", df, name)
+        sheets = _each_sheet(name, read_xlsx_sheets(data, name), columns, report, expected_names=expected_names)
+        return finish(series, parse_long(name, *_stack_sheets(sheets, columns)), name)
     if "interval_start_utc" in (sniff_header(data, 1) or [[]])[0]:
-        return read_tidy_hourly(data, name, series="ercot_rtm_spp")
+        return read_tidy_hourly(data, name, series=series)
     df = read_csv_text(name, data)
     if "Geo" in df.columns:
-        col = next((c for c in df.columns if c.startswith("Real-Time Price")), "Real-Time Pricee in US Dollars")
-        return finish("ercot_rtm_spp", _parse_vendor(name, df, col, 15), name, origin="vendor")
-    out = _parse_rtm_long(name, df, csv_lines())
-    return finish("ercot_rtm_spp", out, name)
+        col = next((c for c in df.columns if c.startswith(vendor_col[0])), vendor_col[1])
+        return finish(series, _parse_vendor(name, df, col, vendor_minutes), name, origin="vendor")
+    return finish(series, parse_long(name, df, csv_lines()), name)
 
 
 def read_as_plan(src, name: str | None = None) -> pd.DataFrame:

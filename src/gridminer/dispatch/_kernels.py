@@ -61,33 +61,47 @@ def _bounds_1d(d, c_up, c_dn, r_lo, r_hi, x_lo, x_hi):  # pragma: no cover - com
 def _equitable_1d(delta, x_lo, x_hi, x):  # pragma: no cover - compiled
     """Prop. 2 for one step (bounds with ``x_lo <= 0 <= x_hi``); writes ``x``."""
     m = x.shape[0]
-    if delta > 0.0:
-        s = _sum(x_hi)
-        if delta >= s:
-            for i in range(m):
-                x[i] = x_hi[i]
-        else:
-            scale = delta / s
-            for i in range(m):
-                x[i] = scale * x_hi[i]
-    elif delta < 0.0:
-        s = _sum(x_lo)
-        if delta <= s:
-            for i in range(m):
-                x[i] = x_lo[i]
-        else:
-            scale = delta / s
-            for i in range(m):
-                x[i] = scale * x_lo[i]
-    else:
+    if delta == 0.0:
         for i in range(m):
             x[i] = 0.0
+        return
+    side = x_hi if delta > 0.0 else x_lo
+    s = _sum(side)
+    scale = 1.0 if abs(delta) >= abs(s) else delta / s  # all at the bound when short
+    for i in range(m):
+        x[i] = scale * side[i]
 
 
 @njit(cache=True, nogil=True)
 def _before(key, i, j):  # pragma: no cover - compiled
     """Sparse order: larger headroom first, ties by lower index."""
     return key[i] > key[j] or (key[i] == key[j] and i < j)
+
+
+@njit(cache=True, nogil=True)
+def _insertion_sort(idx, n, key):  # pragma: no cover - compiled
+    """Sort ``idx[:n]`` in place into the sparse order of ``key`` (few or nearly sorted);
+    with ``key`` of length 0 the indices themselves are sorted ascending."""
+    plain = key.shape[0] == 0
+    for c in range(1, n):
+        p = idx[c]
+        q = c - 1
+        while q >= 0 and ((plain and idx[q] > p) or (not plain and _before(key, p, idx[q]))):
+            idx[q + 1] = idx[q]
+            q -= 1
+        idx[q + 1] = p
+
+
+@njit(cache=True, nogil=True)
+def _place(key, order, lo, hi, i):  # pragma: no cover - compiled
+    """First position in ``order[lo:hi]`` (sorted by :func:`_before`) where ``i`` goes."""
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if _before(key, order[mid], i):
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
 
 
 @njit(cache=True, nogil=True)
@@ -115,13 +129,7 @@ def _order(bound, sign, perm, key, iwork):  # pragma: no cover - compiled
     if m <= 32:  # small fleet: insertion sort of the previous order (nearly sorted)
         for i in range(m):
             key[i] = sign * bound[i]
-        for j in range(1, m):
-            p = perm[j]
-            q = j - 1
-            while q >= 0 and _before(key, p, perm[q]):
-                perm[q + 1] = perm[q]
-                q -= 1
-            perm[q + 1] = p
+        _insertion_sort(perm, m, key)
         return
     first = chg[0]
     if key[first] != key[first] or 2 * nc > m:  # no order yet (NaN keys), or most changed
@@ -133,26 +141,11 @@ def _order(bound, sign, perm, key, iwork):  # pragma: no cover - compiled
         return
     # where the changed ones sit now (old keys), ascending
     for c in range(nc):
-        i = chg[c]
-        lo = 0
-        hi = m
-        while lo < hi:
-            mid = (lo + hi) // 2
-            if _before(key, perm[mid], i):
-                lo = mid + 1
-            else:
-                hi = mid
-        pos[c] = lo
+        pos[c] = _place(key, perm, 0, m, chg[c])
     if nc > 64:
         pos[:nc] = np.sort(pos[:nc])
     else:
-        for c in range(1, nc):  # insertion sort (few)
-            p = pos[c]
-            q = c - 1
-            while q >= 0 and pos[q] > p:
-                pos[q + 1] = pos[q]
-                q -= 1
-            pos[q + 1] = p
+        _insertion_sort(pos, nc, key[:0])
     # the unchanged keep their relative order
     w = 0
     start = 0
@@ -174,26 +167,13 @@ def _order(bound, sign, perm, key, iwork):  # pragma: no cover - compiled
             neg[c] = -key[sub[c]]
         chg[:nc] = sub[np.argsort(neg, kind="mergesort")]
     else:
-        for c in range(1, nc):
-            p = chg[c]
-            q = c - 1
-            while q >= 0 and _before(key, p, chg[q]):
-                chg[q + 1] = chg[q]
-                q -= 1
-            chg[q + 1] = p
+        _insertion_sort(chg, nc, key)
     # merge: binary search of each changed one's place, block copies in between
     j = 0
     u = 0
     for c in range(nc):
         i = chg[c]
-        lo = u
-        hi = w
-        while lo < hi:
-            mid = (lo + hi) // 2
-            if _before(key, keep[mid], i):
-                lo = mid + 1
-            else:
-                hi = mid
+        lo = _place(key, keep, u, w, i)
         perm[j:j + lo - u] = keep[u:lo]
         j += lo - u
         u = lo

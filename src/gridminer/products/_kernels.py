@@ -154,6 +154,16 @@ def scratch(n_k, n_p):
     return np.empty(4 * n_k + 6 * n_p), np.empty(3 * n_k + 2 * n_p + 4 * nv + 2 + 3 * nv * nv, np.int64)
 
 
+@njit(cache=True, nogil=True)
+def hour_work(n_k, n_p):
+    """Per-thread buffers of the batch kernels: worths (K, P), allocation (K, P), class order
+    (K,), each class's best product (K,), signed deployment rates (+, −) (P,) and the
+    :func:`scratch` arrays."""
+    fbuf, ibuf = scratch(n_k, n_p)
+    return (np.empty((n_k, n_p)), np.empty((n_k, n_p)), np.empty(n_k, np.int64), np.empty(n_k, np.int64),
+            np.empty(n_p), np.empty(n_p), fbuf, ibuf)
+
+
 @njit(cache=True, nogil=True, inline="always")
 def _separable_c(w, cap_k, cap_p, c, load):
     """Step 1 on a worth matrix: ``c`` (K, P) and ``load`` (P,) of each class all-in on its best
@@ -261,12 +271,7 @@ def solve_price_batch(price, rho, eps, up, cap_k, cap_p, keep_c, out_c, out_obj,
     n_h, n_s, n_p = price.shape
     n_k = rho.shape[2]
     for h in prange(n_h):
-        w = np.empty((n_k, n_p))
-        cc = np.empty((n_k, n_p))
-        order = np.empty(n_k, np.int64)
-        best = np.empty(n_k, np.int64)
-        e_pos, e_neg = np.empty(n_p), np.empty(n_p)
-        fbuf, ibuf = scratch(n_k, n_p)
+        w, cc, order, best, e_pos, e_neg, fbuf, ibuf = hour_work(n_k, n_p)
         for s in range(n_s):
             signed_rates(eps[h, s], up, e_pos, e_neg)
             obj, over = separable(price, rho, e_pos, e_neg, cap_k, cap_p, h, s, best, fbuf)
@@ -298,15 +303,10 @@ def decide_settle_batch(price_hat, rho_hat, eps_hat, w_hat, use_w, price, rho, e
     n_h, n_s, n_p = price.shape
     n_k = rho.shape[2]
     for s in prange(n_s):
-        w = np.empty((n_k, n_p))
-        cc = np.empty((n_k, n_p))
-        order = np.empty(n_k, np.int64)
+        w, cc, order, best, e_pos, e_neg, fbuf, ibuf = hour_work(n_k, n_p)
         for k in range(n_k):
             order[k] = k
-        best = np.empty(n_k, np.int64)
-        e_pos, e_neg = np.empty(n_p), np.empty(n_p)
         r_pos, r_neg = np.empty(n_p), np.empty(n_p)
-        fbuf, ibuf = scratch(n_k, n_p)
         worst = STATUS_SEPARABLE
         for h in range(n_h):
             g = group[h]

@@ -165,6 +165,14 @@ class Response(Config):
     min_response_time_s: float = Field(1.0, ge=0, description="time before the site starts to respond [s]")
 
 
+def _product(p) -> str:
+    """A product name as the site file may spell it, upper-cased and checked against PRODUCTS."""
+    q = str(p).upper()
+    if q not in PRODUCTS:
+        raise ValueError(f"unknown product {p!r}; expected some of {list(PRODUCTS)}")
+    return q
+
+
 class ProductTerms(Config):
     """Which products the site offers, deployment assumptions and optional offer caps."""
 
@@ -175,42 +183,28 @@ class ProductTerms(Config):
     @field_validator("allowed")
     @classmethod
     def _allowed(cls, v):
-        out = []
-        for p in v:
-            q = str(p).upper()
-            if q not in PRODUCTS:
-                raise ValueError(f"unknown product {p!r}; expected some of {list(PRODUCTS)}")
-            if q not in out:
-                out.append(q)
-        return out
+        return list(dict.fromkeys(_product(p) for p in v))
 
     @field_validator("deployment")
     @classmethod
     def _dep(cls, v):
-        out = {}
-        for p, e in v.items():
-            q = str(p).upper()
-            if q not in PRODUCTS:
-                raise ValueError(f"unknown product {p!r}; expected some of {list(PRODUCTS)}")
-            if q == "REGDN" and not 0 <= e <= 1:
-                raise ValueError(f"REGDN: deployment rate must be in [0, 1], got {e}")
-            if q != "REGDN" and not -1 <= e <= 0:
-                raise ValueError(f"{q}: deployment rate of an up product must be in [-1, 0], got {e}")
-            out[q] = float(e)
-        return out
+        def rate(q, e):
+            lo, hi, kind = (0, 1, "") if q == "REGDN" else (-1, 0, " of an up product")
+            if not lo <= e <= hi:
+                raise ValueError(f"{q}: deployment rate{kind} must be in [{lo}, {hi}], got {e}")
+            return float(e)
+
+        return {q: rate(q, e) for q, e in ((_product(p), e) for p, e in v.items())}
 
     @field_validator("max_mw")
     @classmethod
     def _cap(cls, v):
-        out = {}
-        for p, m in v.items():
-            q = str(p).upper()
-            if q not in PRODUCTS:
-                raise ValueError(f"unknown product {p!r}; expected some of {list(PRODUCTS)}")
+        def cap(q, m):
             if not m >= 0:
                 raise ValueError(f"{q}: must be >= 0 MW, got {m}")
-            out[q] = float(m)
-        return out
+            return float(m)
+
+        return {q: cap(q, m) for q, m in ((_product(p), m) for p, m in v.items())}
 
     def rate(self, product: str) -> float:
         """Flat deployment rate of ``product`` [-] (the default when not set)."""
