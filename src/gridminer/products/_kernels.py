@@ -82,17 +82,18 @@ def fill_worths(w, price, rho, eps, up):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def signed_rates(eps, up, e_pos, e_neg):
-    """Per product, the factor of ρ in the worth when ρ ≥ 0 (``e_pos``) and when ρ < 0
-    (``e_neg``): ε + 0 / ε + 1 (up), ε − 1 / ε − 0 (down), so that ``π + ρ e`` repeats the
-    operations of :func:`worth` exactly."""
-    for p in range(eps.shape[0]):
+def signed_rates(eps, h, s, up, e_pos, e_neg):
+    """Per product, the factor of ρ in the worth of hour-scenario (h, s) when ρ ≥ 0 (``e_pos``)
+    and when ρ < 0 (``e_neg``): ε + 0 / ε + 1 (up), ε − 1 / ε − 0 (down), so that ``π + ρ e``
+    repeats the operations of :func:`worth` exactly. ``eps`` (H, S, P) is indexed in place
+    (a view per hour-scenario would cost a reference count shared by the threads)."""
+    for p in range(eps.shape[2]):
         if up[p]:
-            e_pos[p] = eps[p] + 0.0
-            e_neg[p] = eps[p] + 1.0
+            e_pos[p] = eps[h, s, p] + 0.0
+            e_neg[p] = eps[h, s, p] + 1.0
         else:
-            e_pos[p] = eps[p] - 1.0
-            e_neg[p] = eps[p] - 0.0
+            e_pos[p] = eps[h, s, p] - 1.0
+            e_neg[p] = eps[h, s, p] - 0.0
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -101,22 +102,25 @@ def separable(price, rho, e_pos, e_neg, cap_k, cap_p, h, s, best, load):
     the worth matrix (arrays indexed in place: no views on the hot path).
 
     Writes each class's best positive-worth product into ``best`` (K,) (−1: none; the
-    earlier product on ties) and returns (objective [$], whether a product cap is exceeded).
+    earlier product on ties) and returns (objective [$], whether a product cap is exceeded);
+    ``load`` (≥ 2P) is scratch.
     """
     n_k, n_p = rho.shape[2], price.shape[2]
+    pm = load[n_p:2 * n_p]  # the hour's prices, NaN where the product is unavailable (cap 0)
     for p in range(n_p):
         load[p] = 0.0
+        pm[p] = price[h, s, p] if cap_p[h, s, p] > 0 else np.nan
     obj = 0.0
     for k in range(n_k):
         r = rho[h, s, k]
         e = e_pos if r >= 0 else e_neg
         b = -1
         bw = 0.0
-        for p in range(n_p):
-            wkp = price[h, s, p] + r * e[p]
-            if wkp > bw and cap_p[h, s, p] > 0:  # NaN > x is False: NaN never wins
-                bw = wkp
-                b = p
+        for p in range(n_p):  # branch-free: selects, no jumps (NaN > x is False: NaN never wins)
+            wkp = pm[p] + r * e[p]
+            gt = wkp > bw
+            bw = wkp if gt else bw
+            b = p if gt else b
         best[k] = b
         ck = cap_k[h, s, k]
         if b >= 0 and ck > 0:
@@ -270,21 +274,23 @@ def solve_price_batch(price, rho, eps, up, cap_k, cap_p, keep_c, out_c, out_obj,
     """
     n_h, n_s, n_p = price.shape
     n_k = rho.shape[2]
-    for h in prange(n_h):
+    chunk = 512  # hours per task: the work buffers are allocated once per chunk, not per hour
+    for c0 in prange((n_h + chunk - 1) // chunk):
         w, cc, order, best, e_pos, e_neg, fbuf, ibuf = hour_work(n_k, n_p)
-        for s in range(n_s):
-            signed_rates(eps[h, s], up, e_pos, e_neg)
-            obj, over = separable(price, rho, e_pos, e_neg, cap_k, cap_p, h, s, best, fbuf)
-            st = STATUS_SEPARABLE
-            if over:
-                fill_worths(w, price[h, s], rho[h, s], eps[h, s], up)
-                obj, st = solve_one(w, cap_k[h, s], cap_p[h, s], order, rho[h, s], True, cc, fbuf, ibuf)
-            out_obj[h, s] = obj
-            out_status[h, s] = st
-            if keep_c:
-                for k in range(n_k):
-                    for p in range(n_p):
-                        out_c[h, s, k, p] = cc[k, p] if over else (cap_k[h, s, k] if p == best[k] else 0.0)
+        for h in range(c0 * chunk, min(n_h, (c0 + 1) * chunk)):
+            for s in range(n_s):
+                signed_rates(eps, h, s, up, e_pos, e_neg)
+                obj, over = separable(price, rho, e_pos, e_neg, cap_k, cap_p, h, s, best, fbuf)
+                st = STATUS_SEPARABLE
+                if over:
+                    fill_worths(w, price[h, s], rho[h, s], eps[h, s], up)
+                    obj, st = solve_one(w, cap_k[h, s], cap_p[h, s], order, rho[h, s], True, cc, fbuf, ibuf)
+                out_obj[h, s] = obj
+                out_status[h, s] = st
+                if keep_c:
+                    for k in range(n_k):
+                        for p in range(n_p):
+                            out_c[h, s, k, p] = cc[k, p] if over else (cap_k[h, s, k] if p == best[k] else 0.0)
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -315,7 +321,7 @@ def decide_settle_batch(price_hat, rho_hat, eps_hat, w_hat, use_w, price, rho, e
                 st = solve_one(w_hat[h, s], cap_k[h, s], cap_p[h, s], order, fbuf, False, cc, fbuf, ibuf)[1]
                 over = True  # the allocation is in cc
             else:
-                signed_rates(eps_hat[h, s], up, e_pos, e_neg)
+                signed_rates(eps_hat, h, s, up, e_pos, e_neg)
                 over = separable(price_hat, rho_hat, e_pos, e_neg, cap_k, cap_p, h, s, best, fbuf)[1]
                 if over:
                     fill_worths(w, price_hat[h, s], rho_hat[h, s], eps_hat[h, s], up)
@@ -324,7 +330,7 @@ def decide_settle_batch(price_hat, rho_hat, eps_hat, w_hat, use_w, price, rho, e
                 worst = st
             if st == STATUS_AUGMENTED:
                 out_capped[g, s] += 1
-            signed_rates(eps[h, s], up, r_pos, r_neg)
+            signed_rates(eps, h, s, up, r_pos, r_neg)
             pr = price[h, s]
             for k in range(n_k):
                 r = rho[h, s, k]
