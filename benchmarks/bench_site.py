@@ -60,13 +60,13 @@ def _synthetic(cfg):
     return h[h["local_date"] >= pd.Timestamp("2019-01-01")]
 
 
-def main() -> None:
+def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="100 scenarios")
     ap.add_argument("--store", default=None, help="real store instead of the SYNTHETIC market")
     args = ap.parse_args()
     from gridminer.site.backtest import prepare
-    from gridminer.site.ensemble import draw_scenarios, ensemble_batch, run_scenario
+    from gridminer.site.ensemble import draw_scenarios, ensemble_batch, run_scenario, scenario_params
 
     n_classes, n_scen = 10, 100 if args.quick else 1000
     cfg = _site(n_classes)
@@ -85,18 +85,14 @@ def main() -> None:
     t0, c0 = time.perf_counter(), time.process_time()
     totals = ensemble_batch(prep, draws)
     t_batch, cpu_batch = time.perf_counter() - t0, time.process_time() - c0
-    # baseline: the per-scenario engine on a few scenarios, same draws
-    days = hourly["local_date"].to_numpy("datetime64[D]")
-    di = ((days - days.min()) / np.timedelta64(1, "D")).astype(np.int64)
+    # baseline: the per-scenario engine on a few scenarios, same draws, through the same
+    # draw -> parameters rule as the CLI (scenario_params)
     n_base = 3
     t0, c0 = time.perf_counter(), time.process_time()
     diffs = []
     for s in range(n_base):
-        f = draws["btc_factor_daily"][s]
-        fk = np.where(di >= 2, f[np.maximum(di - 2, 0)], np.nan)
-        fee = float(draws["fee_share"][s])
-        r = run_scenario(cfg, hourly, {"btc_factor": f[di], "btc_factor_known": fk, "fee_share": fee,
-                                       "deployment": {"REGUP": float(draws["eps_up"][s]), "REGDN": float(draws["eps_dn"][s])}})
+        one = {"btc_factor_daily": draws["btc_factor_daily"][s], **{k: float(draws[k][s]) for k in ("fee_share", "eps_up", "eps_dn")}}
+        r = run_scenario(cfg, hourly, scenario_params(hourly, one))
         diffs.append(abs(r["total_usd"] - totals[s]) / max(abs(r["total_usd"]), 1.0))
     t_base = (time.perf_counter() - t0) / n_base
     cpu_base = (time.process_time() - c0) / n_base
@@ -105,7 +101,10 @@ def main() -> None:
                   "engine_cpu_s_per_scenario": cpu_base, "speed-up_wall": t_base * n_scen / t_batch,
                   "speed-up_cpu": cpu_base * n_scen / cpu_batch, "max_rel_diff": max(diffs)}],
                 "site ensemble: numba batch vs per-scenario engine (same run)")
+    ok = max(diffs) <= 1e-9
+    print("batch = engine on the checked scenarios (1e-9 relative):", "yes" if ok else "NO")
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -60,16 +60,22 @@ def _bounds_1d(d, c_up, c_dn, r_lo, r_hi, x_lo, x_hi):  # pragma: no cover - com
 @njit(cache=True, nogil=True)
 def _equitable_1d(delta, x_lo, x_hi, x):  # pragma: no cover - compiled
     """Prop. 2 for one step (bounds with ``x_lo <= 0 <= x_hi``); writes ``x``."""
-    m = x.shape[0]
-    if delta == 0.0:
-        for i in range(m):
+    if delta > 0.0:
+        _scaled(x, x_hi, delta)
+    elif delta < 0.0:
+        _scaled(x, x_lo, delta)
+    else:
+        for i in range(x.shape[0]):
             x[i] = 0.0
-        return
-    side = x_hi if delta > 0.0 else x_lo
-    s = _sum(side)
-    scale = 1.0 if abs(delta) >= abs(s) else delta / s  # all at the bound when short
-    for i in range(m):
-        x[i] = scale * side[i]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _scaled(x, bound, delta):  # pragma: no cover - compiled
+    """``x = bound · min(1, delta / Σ bound)`` (one side of Prop. 2; all at the bound when short)."""
+    s = _sum(bound)
+    scale = 1.0 if abs(delta) >= abs(s) else delta / s
+    for i in range(x.shape[0]):
+        x[i] = scale * bound[i]
 
 
 @njit(cache=True, nogil=True)
