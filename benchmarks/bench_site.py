@@ -60,26 +60,12 @@ def _synthetic(cfg):
     return h[h["local_date"] >= pd.Timestamp("2019-01-01")]
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true", help="100 scenarios")
-    ap.add_argument("--store", default=None, help="real store instead of the SYNTHETIC market")
-    args = ap.parse_args()
+def _measure(cfg, hourly, n_scen: int, n_days: int, label: str, market: str) -> tuple[dict, float]:
+    """Time ensemble_batch on ``n_scen`` scenarios and the per-scenario engine on 3 of them."""
     from gridminer.site.backtest import prepare
     from gridminer.site.ensemble import draw_scenarios, ensemble_batch, run_scenario, scenario_params
 
-    n_classes, n_scen = 10, 100 if args.quick else 1000
-    cfg = _site(n_classes)
-    if args.store:
-        from gridminer.site import study_table
-
-        hourly, _ = study_table(cfg, "2019-01-01", "2027-01-01", store=args.store)
-        market = "real store"
-    else:
-        hourly = _synthetic(cfg)
-        market = "SYNTHETIC"
     prep = prepare(cfg, hourly)
-    n_days = int((hourly["local_date"].max() - hourly["local_date"].min()).days) + 1
     draws = draw_scenarios(n_scen, n_days, seed=2023)
     ensemble_batch(prep, {k: (v[:2] if isinstance(v, np.ndarray) else v) for k, v in draws.items()})  # compile
     t0, c0 = time.perf_counter(), time.process_time()
@@ -96,12 +82,37 @@ def main() -> int:
         diffs.append(abs(r["total_usd"] - totals[s]) / max(abs(r["total_usd"]), 1.0))
     t_base = (time.perf_counter() - t0) / n_base
     cpu_base = (time.process_time() - c0) / n_base
-    print_table([{"hours": len(hourly), "classes": n_classes, "products": 5, "scenarios": n_scen, "market": market,
-                  "batch_wall_s": t_batch, "batch_cpu_s": cpu_batch, "engine_wall_s_per_scenario": t_base,
-                  "engine_cpu_s_per_scenario": cpu_base, "speed-up_wall": t_base * n_scen / t_batch,
-                  "speed-up_cpu": cpu_base * n_scen / cpu_batch, "max_rel_diff": max(diffs)}],
-                "site ensemble: numba batch vs per-scenario engine (same run)")
-    ok = max(diffs) <= 1e-9
+    return ({"site": label, "hours": len(hourly), "classes": len(cfg.machines), "products": 5, "scenarios": n_scen,
+             "market": market, "batch_wall_s": t_batch, "batch_cpu_s": cpu_batch, "engine_wall_s_per_scenario": t_base,
+             "engine_cpu_s_per_scenario": cpu_base, "speed-up_wall": t_base * n_scen / t_batch,
+             "speed-up_cpu": cpu_base * n_scen / cpu_batch, "max_rel_diff": max(diffs)}, max(diffs))
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true", help="100 scenarios (10 with caps)")
+    ap.add_argument("--store", default=None, help="real store instead of the SYNTHETIC market")
+    args = ap.parse_args()
+    n_classes, n_scen = 10, 100 if args.quick else 1000
+    cfg = _site(n_classes)
+    if args.store:
+        from gridminer.site import study_table
+
+        hourly, _ = study_table(cfg, "2019-01-01", "2027-01-01", store=args.store)
+        market = "real store"
+    else:
+        hourly = _synthetic(cfg)
+        market = "SYNTHETIC"
+    n_days = int((hourly["local_date"].max() - hourly["local_date"].min()).days) + 1
+    # the same site with RRS / ECRS / Non-Spin capped at 3 / 4 / 5 MW of its 55 MW: the exact capped path
+    capped = cfg.model_copy(update={"products": cfg.products.model_copy(update={"max_mw": {"RRS": 3.0, "ECRS": 4.0, "NSPIN": 5.0}})})
+    rows, errs = [], []
+    for site, label, n in ((cfg, "no product cap (kernel)", n_scen), (capped, "RRS/ECRS/NSPIN capped 3/4/5 MW (exact)", n_scen // 10)):
+        row, err = _measure(site, hourly, n, n_days, label, market)
+        rows.append(row)
+        errs.append(err)
+    print_table(rows, "site ensemble: batch vs per-scenario engine (same run)")
+    ok = max(errs) <= 1e-9
     print("batch = engine on the checked scenarios (1e-9 relative):", "yes" if ok else "NO")
     return 0 if ok else 1
 

@@ -114,6 +114,25 @@ def test_ensemble_batch_equals_engine_per_scenario():
         "month_hour_out_of_sample").sum()), rel=1e-12)
 
 
+def test_ensemble_batch_with_binding_caps_and_own_rates_equals_engine():
+    """Caps that bind (RRS 1 MW, ECRS 2 MW, NSPIN 0.5 MW of a 9.4 MW site), a deployment rate of
+    each product's own and a product order with NSPIN first: the exact capped path agrees with
+    the engine scenario by scenario."""
+    cfg = _cfg(products={"allowed": ["NSPIN", "REGUP", "REGDN", "RRS", "ECRS"],
+                         "max_mw": {"RRS": 1.0, "ECRS": 2.0, "NSPIN": 0.5},
+                         "deployment": {"RRS": -0.01, "ECRS": -0.02, "NSPIN": -0.03}})
+    h = _hourly(cfg, days=50)
+    prep = prepare(cfg, h)
+    n_days = int((h["local_date"].max() - h["local_date"].min()).days) + 1
+    totals = ensemble_batch(prep, draw_scenarios(3, n_days, seed=9))
+    eng = ensemble(cfg, h, [scenario_params(h, scenario_draw(s, n_days, seed=9)) for s in range(3)])
+    np.testing.assert_allclose(totals, eng["total_usd"].to_numpy(), rtol=1e-11)
+    free = _cfg(products={"allowed": ["NSPIN", "REGUP", "REGDN", "RRS", "ECRS"],
+                          "deployment": {"RRS": -0.01, "ECRS": -0.02, "NSPIN": -0.03}})
+    uncapped = ensemble(free, h, [scenario_params(h, scenario_draw(s, n_days, seed=9)) for s in range(3)])
+    assert (eng["total_usd"].to_numpy() < uncapped["total_usd"].to_numpy() - 1.0).all()  # the caps bind
+
+
 def test_price_impact_never_pays_more_than_price_taking():
     from gridminer.site.run import price_impact_function
 

@@ -6,9 +6,12 @@ Two ways in:
   (:func:`gridminer.site.backtest.backtest`) by :func:`run_scenario`, a pure function of
   (site, hourly table, parameters) that a task runner can call once per scenario (one task
   per scenario, e.g. on dask).
-- :func:`ensemble_batch` — the same out-of-sample rule for many scenarios at once in a numba
-  kernel, scenario-major (each scenario's hours in one pass, scenarios in parallel), for large
-  ensembles (``benchmarks/bench_site.py``). No per-product caps in the batch kernel.
+- :func:`ensemble_batch` — the same out-of-sample rule for many scenarios at once, for large
+  ensembles (``benchmarks/bench_site.py``). Where no product cap can bind (every product's
+  cap ≥ the site's MW) and RRS, ECRS and Non-Spin share one deployment rate, a numba kernel
+  scenario-major (each scenario's hours in one pass, scenarios in parallel: each class on its
+  best product); otherwise the exact capped optimum of every hour-scenario
+  (:func:`gridminer.products.decide_and_settle`, chunks of scenarios), several times slower.
 
 A scenario's parameters (all optional):
 
@@ -191,7 +194,8 @@ def ensemble_batch(prepared, draws: dict) -> np.ndarray:
     ``prepared`` is :func:`gridminer.site.backtest.prepare`'s result for the base case;
     ``draws`` as :func:`draw_scenarios` (daily BTC factors indexed by operating day, the known
     factor of day d − 2; fee share rescales revenue per MWh by (1 − f_base)/(1 − f); ε per
-    scenario for Reg-Up-like and Reg-Down products).
+    scenario for Reg-Up and Reg-Down, the site's own rate for the other products). Per-product
+    caps (deliverable MW, ``products.max_mw``) are applied as in the engine.
     """
     global _KERNEL
     if _KERNEL is None:
@@ -211,11 +215,19 @@ def ensemble_batch(prepared, draws: dict) -> np.ndarray:
     j_dn = prods.index("REGDN") if "REGDN" in prods else -1
     others = [j for j, q in enumerate(prods) if q not in ("REGUP", "REGDN")]
     eps_o = {float(p.eps[j]) for j in others}
-    if len(eps_o) > 1:
-        raise ValueError("ensemble_batch: RRS, ECRS and Non-Spin need one common deployment rate here "
-                         f"(got {sorted(eps_o)}); use ensemble() for other cases")
-    if (others and (j_up > min(others) or j_dn > min(others))) or (j_up >= 0 and j_dn >= 0 and j_dn < j_up):
-        raise ValueError("ensemble_batch: products must list REGUP, then REGDN, before the others (tie order)")
+    n = draws["btc_factor_daily"].shape[0]
+    base_f = float(np.nanmean(h["fee_share"].to_numpy(float)))
+    fee_adj = (1.0 - base_f) / (1.0 - draws["fee_share"])
+    fac = np.ascontiguousarray(draws["btc_factor_daily"][:, : int(day.max()) + 1])
+    if fac.shape[1] < int(day.max()) + 1:
+        raise ValueError(f"draws: btc_factor_daily has {fac.shape[1]} days, the table {int(day.max()) + 1}")
+    order_ok = not ((others and (j_up > min(others) or j_dn > min(others))) or (j_up >= 0 and j_dn >= 0 and j_dn < j_up))
+    if len(eps_o) > 1 or not order_ok or (p.cap_mw < p.capacity_mw.sum()).any():
+        eps = np.broadcast_to(np.asarray(p.eps, float), (n, len(prods))).copy()  # (S, P)
+        for j, key in ((j_up, "eps_up"), (j_dn, "eps_dn")):
+            if j >= 0:
+                eps[:, j] = draws[key]
+        return _capped_totals(p, pi, pi_k, rev, rev_k, lam, lam_k, day, day_k, fac * fee_adj[:, None], fee_adj, eps)
     # best known price among the other up products (earlier on ties; NaN never wins)
     if others:
         po = pi_k[:, others]
@@ -224,14 +236,28 @@ def ensemble_batch(prepared, draws: dict) -> np.ndarray:
         j_oth_k = np.where(np.isfinite(filled[np.arange(len(arg)), arg]), np.asarray(others)[arg], -1).astype(np.int64)
     else:
         j_oth_k = np.full(len(h), -1, np.int64)
-    n = draws["btc_factor_daily"].shape[0]
-    base_f = float(np.nanmean(h["fee_share"].to_numpy(float)))
-    fee_adj = (1.0 - base_f) / (1.0 - draws["fee_share"])
-    fac = np.ascontiguousarray(draws["btc_factor_daily"][:, : int(day.max()) + 1])
-    if fac.shape[1] < int(day.max()) + 1:
-        raise ValueError(f"draws: btc_factor_daily has {fac.shape[1]} days, the table {int(day.max()) + 1}")
     out = np.empty(n)
     _KERNEL(pi, pi_k, np.ascontiguousarray(rev), np.ascontiguousarray(rev_k), lam, lam_k, p.capacity_mw.astype(float),
             day, day_k, fac, fee_adj, np.asarray(draws["eps_up"], float), np.asarray(draws["eps_dn"], float),
             j_up, j_dn, j_oth_k, float(eps_o.pop()) if eps_o else 0.0, out)
+    return out + float(p.block_usd.sum())
+
+
+def _capped_totals(p, pi, pi_k, rev, rev_k, lam, lam_k, day, day_k, fac_adj, fee_adj, eps, chunk: int = 16):
+    """:func:`ensemble_batch` by the exact hourly optimum with caps and per-product rates: ρ of
+    every hour, class and scenario (as the kernel: factor × fee adjustment × revenue − energy),
+    decided on the known inputs and settled on the realised ones, ``chunk`` scenarios at a time."""
+    from gridminer.products import decide_and_settle
+
+    n = fac_adj.shape[0]
+    known = np.where(day_k[None, :] >= 0, fac_adj[:, np.maximum(day_k, 0)], fee_adj[:, None])  # (S, H)
+    out = np.empty(n)
+    for s0 in range(0, n, chunk):
+        sl = slice(s0, min(n, s0 + chunk))
+        rho = fac_adj[sl][:, day].T[:, :, None] * rev[:, None, :] - lam[:, None, None]  # (H, s, K)
+        rho_k = known[sl].T[:, :, None] * rev_k[:, None, :] - lam_k[:, None, None]
+        e = eps[sl][None]  # (1, s, P)
+        st = decide_and_settle((pi_k, rho_k, e), (pi, rho, e), p.capacity_mw.astype(float), p.cap_mw,
+                               products=list(p.products))
+        out[sl] = st.total_usd[0]
     return out + float(p.block_usd.sum())

@@ -20,10 +20,9 @@ Reg-Down deployment rates, each drawn from the scenario's own stream
 (:func:`gridminer.site.ensemble.scenario_draw`), so a scenario's numbers do not depend on which
 worker runs it or on the other scenarios. :func:`run_site_scenario` settles the site's
 strategy on the drawn inputs with the ordinary engine (per-product caps, every product's own
-deployment rate, price impact off); :func:`site_quantiles` summarises the rows. The numba
-batch kernel :func:`gridminer.site.ensemble.ensemble_batch` gives the same totals for the cases
-it covers and is faster on one machine; the tasks are for ensembles that need the full engine,
-many workers or resuming.
+deployment rate, price impact off); :func:`site_quantiles` summarises the rows. The batch
+route :func:`gridminer.site.ensemble.ensemble_batch` gives the same totals and is faster on one
+machine; the tasks are for ensembles that need many workers, a cluster or resuming.
 """
 
 from __future__ import annotations
