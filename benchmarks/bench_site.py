@@ -3,10 +3,12 @@
 Run:  python benchmarks/bench_site.py [--quick] [--store DIR]
 
 Scenarios (seeded): daily BTC price factor paths (geometric random walk), fee share, Reg-Up /
-Reg-Down deployment rates. The batch kernel (``gridminer.site.ensemble.ensemble_batch``,
-numba, scenario-major) is timed against the per-scenario engine
-(``gridminer.site.ensemble.run_scenario``, numpy) measured on a few scenarios in the same run;
-the two agree on those scenarios (checked, printed). Wall and CPU time (all threads of the
+Reg-Down deployment rates. Both routes of ``gridminer.site.ensemble.ensemble_batch`` are
+timed: the numba kernel (no product cap can bind; 1,000 scenarios) and the exact capped route
+(the same site with RRS / ECRS / Non-Spin capped at 3 / 4 / 5 MW; a tenth of the scenarios),
+each against the per-scenario engine (``gridminer.site.ensemble.run_scenario``) measured on 3
+of its scenarios in the same run; batch and engine must agree on those (checked, printed,
+exit code 1 otherwise). Wall and CPU time (all threads of the
 process) are both printed: on a shared machine the wall time mostly measures the other load. Without ``--store`` the market is a
 seeded SYNTHETIC table of the real shape (68,519 hours); with it, the real store.
 """
@@ -79,13 +81,13 @@ def _measure(cfg, hourly, n_scen: int, n_days: int, label: str, market: str) -> 
     for s in range(n_base):
         one = {"btc_factor_daily": draws["btc_factor_daily"][s], **{k: float(draws[k][s]) for k in ("fee_share", "eps_up", "eps_dn")}}
         r = run_scenario(cfg, hourly, scenario_params(hourly, one))
-        diffs.append(abs(r["total_usd"] - totals[s]) / max(abs(r["total_usd"]), 1.0))
+        diffs.append(abs(r["total_usd"] - totals[s]) / max(abs(r["total_usd"]), 1.0))  # NaN stays NaN
     t_base = (time.perf_counter() - t0) / n_base
     cpu_base = (time.process_time() - c0) / n_base
     return ({"site": label, "hours": len(hourly), "classes": len(cfg.machines), "products": 5, "scenarios": n_scen,
              "market": market, "batch_wall_s": t_batch, "batch_cpu_s": cpu_batch, "engine_wall_s_per_scenario": t_base,
              "engine_cpu_s_per_scenario": cpu_base, "speed-up_wall": t_base * n_scen / t_batch,
-             "speed-up_cpu": cpu_base * n_scen / cpu_batch, "max_rel_diff": max(diffs)}, max(diffs))
+             "speed-up_cpu": cpu_base * n_scen / cpu_batch, "max_rel_diff": float(np.max(diffs))}, float(np.max(diffs)))
 
 
 def main() -> int:
@@ -104,7 +106,7 @@ def main() -> int:
         hourly = _synthetic(cfg)
         market = "SYNTHETIC"
     n_days = int((hourly["local_date"].max() - hourly["local_date"].min()).days) + 1
-    # the same site with RRS / ECRS / Non-Spin capped at 3 / 4 / 5 MW of its 55 MW: the exact capped path
+    # the same site with RRS / ECRS / Non-Spin capped at 3 / 4 / 5 MW of its 57.75 MW: the exact capped route
     capped = cfg.model_copy(update={"products": cfg.products.model_copy(update={"max_mw": {"RRS": 3.0, "ECRS": 4.0, "NSPIN": 5.0}})})
     rows, errs = [], []
     for site, label, n in ((cfg, "no product cap (kernel)", n_scen), (capped, "RRS/ECRS/NSPIN capped 3/4/5 MW (exact)", n_scen // 10)):
@@ -112,7 +114,7 @@ def main() -> int:
         rows.append(row)
         errs.append(err)
     print_table(rows, "site ensemble: batch vs per-scenario engine (same run)")
-    ok = max(errs) <= 1e-9
+    ok = all(e <= 1e-9 for e in errs)  # a NaN difference fails
     print("batch = engine on the checked scenarios (1e-9 relative):", "yes" if ok else "NO")
     return 0 if ok else 1
 

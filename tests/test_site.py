@@ -115,7 +115,7 @@ def test_ensemble_batch_equals_engine_per_scenario():
 
 
 def test_ensemble_batch_with_binding_caps_and_own_rates_equals_engine():
-    """Caps that bind (RRS 1 MW, ECRS 2 MW, NSPIN 0.5 MW of a 9.4 MW site), a deployment rate of
+    """Caps that bind (RRS 1 MW, ECRS 2 MW, NSPIN 0.5 MW of a 10 MW site), a deployment rate of
     each product's own and a product order with NSPIN first: the exact capped path agrees with
     the engine scenario by scenario."""
     cfg = _cfg(products={"allowed": ["NSPIN", "REGUP", "REGDN", "RRS", "ECRS"],

@@ -262,7 +262,7 @@ def solve_worth_batch(w, cap_k, cap_p, order, out_c, out_obj, out_status):
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def solve_price_batch(price, rho, eps, up, cap_k, cap_p, keep_c, out_c, out_obj, out_status):
+def solve_price_batch(price, rho, eps, up, cap_k, cap_p, keep_c, out_c, out_obj, out_status, chunk):
     """Worths from prices on the fly, then the exact optimum, over hours × scenarios.
 
     ``price``, ``eps``, ``cap_p`` (H, S, P) (broadcast views with zero strides are fine);
@@ -270,11 +270,11 @@ def solve_price_batch(price, rho, eps, up, cap_k, cap_p, keep_c, out_c, out_obj,
     builds nothing; only when a cap is exceeded are the worths built and :func:`solve_one`
     run. Ties among classes follow the merit order of ρ (least profitable first).
     ``out_obj``/``out_status`` (H, S); ``out_c`` (H, S, K, P) when ``keep_c`` else any
-    (1, 1, K, P) array (overwritten, for scratch).
+    (1, 1, K, P) array (overwritten, for scratch). ``chunk`` hours make one parallel task (the
+    work buffers are allocated once per task).
     """
     n_h, n_s, n_p = price.shape
     n_k = rho.shape[2]
-    chunk = 512  # hours per task: the work buffers are allocated once per chunk, not per hour
     for c0 in prange((n_h + chunk - 1) // chunk):
         w, cc, order, best, e_pos, e_neg, fbuf, ibuf = hour_work(n_k, n_p)
         for h in range(c0 * chunk, min(n_h, (c0 + 1) * chunk)):

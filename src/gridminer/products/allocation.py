@@ -198,7 +198,11 @@ def optimal_allocation_from_prices(price_usd_per_mw, rho_usd_per_mwh, deployment
     c = np.empty((n_h, n_s, n_k, n_p) if keep_mw else (1, 1, n_k, n_p))
     obj = np.empty((n_h, n_s))
     status = np.empty((n_h, n_s), np.int8)
-    _kernels().solve_price_batch(pi, rho, eps, up, cap_k, cap_p, keep_mw, c, obj, status)
+    from numba import get_num_threads
+
+    # hours per parallel task: up to 512, and at least 4 tasks per thread where there are enough hours
+    chunk = max(1, min(512, n_h // (4 * get_num_threads())))
+    _kernels().solve_price_batch(pi, rho, eps, up, cap_k, cap_p, keep_mw, c, obj, status, chunk)
     if (status < 0).any():
         _finish(obj, status, c, (), n_k, n_p)
     return Allocation(c if keep_mw else None, obj, status == 1)

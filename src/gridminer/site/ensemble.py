@@ -8,10 +8,12 @@ Two ways in:
   per scenario, e.g. on dask).
 - :func:`ensemble_batch` — the same out-of-sample rule for many scenarios at once, for large
   ensembles (``benchmarks/bench_site.py``). Where no product cap can bind (every product's
-  cap ≥ the site's MW) and RRS, ECRS and Non-Spin share one deployment rate, a numba kernel
-  scenario-major (each scenario's hours in one pass, scenarios in parallel: each class on its
-  best product); otherwise the exact capped optimum of every hour-scenario
-  (:func:`gridminer.products.decide_and_settle`, chunks of scenarios), several times slower.
+  cap ≥ the site's MW), RRS, ECRS and Non-Spin share one deployment rate and the products list
+  REGUP, then REGDN, before the others, a numba kernel scenario-major (each scenario's hours in
+  one pass, scenarios in parallel: each class on its best product, about 2 ms per scenario of
+  2019–2026); otherwise the exact capped optimum of every hour-scenario
+  (:func:`gridminer.products.decide_and_settle`, 16 scenarios at a time, about 0.2 s per
+  scenario: some 85× slower, still faster than the per-scenario engine).
 
 A scenario's parameters (all optional):
 
@@ -250,14 +252,15 @@ def _capped_totals(p, pi, pi_k, rev, rev_k, lam, lam_k, day, day_k, fac_adj, fee
     from gridminer.products import decide_and_settle
 
     n = fac_adj.shape[0]
-    known = np.where(day_k[None, :] >= 0, fac_adj[:, np.maximum(day_k, 0)], fee_adj[:, None])  # (S, H)
+    cap = p.cap_mw if (p.cap_mw < p.capacity_mw.sum()).any() else None  # as the engine: caps only where they can bind
     out = np.empty(n)
     for s0 in range(0, n, chunk):
         sl = slice(s0, min(n, s0 + chunk))
+        known = np.where(day_k[None, :] >= 0, fac_adj[sl][:, np.maximum(day_k, 0)], fee_adj[sl, None])  # (s, H)
         rho = fac_adj[sl][:, day].T[:, :, None] * rev[:, None, :] - lam[:, None, None]  # (H, s, K)
-        rho_k = known[sl].T[:, :, None] * rev_k[:, None, :] - lam_k[:, None, None]
+        rho_k = known.T[:, :, None] * rev_k[:, None, :] - lam_k[:, None, None]
         e = eps[sl][None]  # (1, s, P)
-        st = decide_and_settle((pi_k, rho_k, e), (pi, rho, e), p.capacity_mw.astype(float), p.cap_mw,
+        st = decide_and_settle((pi_k, rho_k, e), (pi, rho, e), p.capacity_mw.astype(float), cap,
                                products=list(p.products))
         out[sl] = st.total_usd[0]
     return out + float(p.block_usd.sum())
