@@ -303,3 +303,13 @@ def test_difficulty_hourly_steps_at_the_exact_retarget_block(real_store):
     span = data.btc_difficulty_hourly("2020-01-01T00:00Z", "2026-11-26T00:00Z", store=real_store)
     assert span.attrs["estimated_retarget_days"] == 6 and span["difficulty"].isna().sum() == 24  # 2026-11-25: no data
     assert span.loc[span["interval_start_utc"] >= pd.Timestamp("2020-03-10T00:00Z"), "retarget_exact"].iloc[:-24].all()
+
+
+def test_stored_span_from_the_manifest_equals_the_table(real_store, tmp_path):
+    first, last = data.stored_span("ercot_as_prices", real_store)
+    assert first == pd.Timestamp("2019-01-01 06:00", tz="UTC")  # operating day 2019-01-01, HE 1 (CST)
+    st = data.status(real_store)["series"]
+    for series in ("ercot_as_prices", "btc_price", "ercot_rtm_spp"):
+        a, b = data.stored_span(series, real_store)
+        assert (a.isoformat(), b.isoformat()) == (st[series]["first"], st[series]["last"])
+    assert data.stored_span("ercot_as_prices", tmp_path / "empty_store") is None

@@ -8,6 +8,7 @@ with gridminer.site.
 from __future__ import annotations
 
 import datetime
+import re
 from collections import defaultdict
 
 import numpy as np
@@ -291,6 +292,18 @@ def test_bad_site_inputs_exit_2_naming_the_field(real_store, tmp_path, case):
     msg = " ".join(r.output.split())
     assert field in msg and expect in msg, msg
     assert not out.exists()
+    if case == "no_data":  # where the store's data is, not an empty window's "None .. None"
+        assert re.search(r"REGUP, REGDN: none \(the store's ercot_as_prices spans operating days 2019-01-01 \.\. 20\d\d-", msg), msg
+        assert re.search(r"btc_price: none \(the store's btc_price spans UTC days \d{4}-\d\d-\d\d \.\. 20", msg), msg
+        assert "None" not in msg
+
+
+def test_offer_far_after_the_data_names_where_the_prices_end(real_store, tmp_path):
+    r = CliRunner().invoke(app, ["site", "offer", EX, "--date", "2031-06-01", "--store", str(real_store)])
+    assert r.exit_code == 2, r.output
+    msg = " ".join(r.output.split())
+    assert "--date 2031-06-01: the offer's inputs are missing" in msg and "None" not in msg
+    assert re.search(r"the store's last is 20\d\d-\d\d-\d\d 23:00 C[SD]T", msg), msg
 
 
 def test_fixed_energy_per_btc_warning(real_store):

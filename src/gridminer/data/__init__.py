@@ -5,6 +5,7 @@ Python API (the CLI ``gridminer data ...`` mirrors it):
 - :func:`import_paths` - files, folders or zips into the store (formats recognised by content);
 - :func:`load` - one series as a tidy DataFrame, ``[start, end)``, sorted;
 - :func:`status` - per series first/last interval, rows, missing intervals, sources;
+  :func:`stored_span` - a series' first/last interval from the manifest alone;
 - :func:`fetch` - download from the publishers and import (needs the ``fetch`` extra);
 - :func:`value_as_of`, :func:`network_as_of` - the latest Bitcoin value at or before a date;
 - derived series (:mod:`gridminer.data.derived`): :func:`btc_price_hourly`,
@@ -38,7 +39,7 @@ from gridminer._deprecation import moved_names
 from gridminer.data._common import DataFormatError
 from gridminer.data.asof import network_as_of, value_as_of
 from gridminer.data.derived import btc_difficulty_daily, btc_difficulty_hourly, btc_price_hourly, daily_on_hours
-from gridminer.data.pipeline import SERIES, fetch, import_paths, load, status
+from gridminer.data.pipeline import SERIES, fetch, import_paths, load, status, stored_span
 from gridminer.data.store import ImportReport, store_path
 
 __all__ = [
@@ -54,6 +55,7 @@ __all__ = [
     "load",
     "network_as_of",
     "status",
+    "stored_span",
     "store_path",
     "value_as_of",
 ]

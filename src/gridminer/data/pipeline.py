@@ -314,6 +314,19 @@ def status(store=None, *, max_gaps: int = 20) -> dict:
     return out
 
 
+def stored_span(series: str, store=None) -> tuple[pd.Timestamp, pd.Timestamp] | None:
+    """First and last interval start [UTC] of ``series`` in the store, from the manifest (no table is
+    read), or ``None`` when the store holds none of it.
+
+    The span is that of the imported files together; the overlap rule only chooses between rows
+    for the same interval, so it does not change the span.
+    """
+    rows = [r for r in Store(store).manifest()["imports"] if r.get("series") == series and r.get("first")]
+    if not rows:
+        return None
+    return (min(pd.Timestamp(r["first"]) for r in rows), max(pd.Timestamp(r["last"]) for r in rows))
+
+
 def fetch(series: str, start, end, store=None, **kwargs) -> ImportReport:
     """Download ``series`` for ``[start, end)`` from its publisher and import it.
 

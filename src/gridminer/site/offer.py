@@ -84,6 +84,7 @@ def offer(cfg: SiteConfig, date, store=None, frames=None, *, stale_days: int = 7
     """
     d = inputs._local_day(date, "--date")
     cut = known_before(d)
+    from_store = frames is None
     if frames is None:
         frames = inputs.load_frames(cfg, d, d + _DAY, store)
     frames = _clip_frames(frames, cut)
@@ -97,7 +98,7 @@ def offer(cfg: SiteConfig, date, store=None, frames=None, *, stale_days: int = 7
     prod_known = [f"{p.lower()}_known_usd_per_mw" for p in cfg.products.allowed]
     if last is None or hourly[prod_known].isna().all().all():
         missing.append(f"clearing prices of the {cfg.strategy.window_days} operating days before {d.date()} "
-                       f"(at least {cfg.strategy.min_days}; the store's last is {last})")
+                       f"(at least {cfg.strategy.min_days}; {_last_prices(last, store if from_store else False)})")
     if missing:
         raise ValueError(f"--date {d.date()}: the offer's inputs are missing: " + "; ".join(missing))
     gap = (cut["ercot_before_utc"] - last) / _DAY
@@ -122,3 +123,18 @@ def offer(cfg: SiteConfig, date, store=None, frames=None, *, stale_days: int = 7
             "ercot_inputs_through_utc": last.isoformat(), "daily_inputs_through": str((cut["daily_before"] - _DAY).date()),
             "classes": p.classes, "products": list(p.products), "warnings": notes}
     return table, info
+
+
+def _last_prices(last, store) -> str:
+    """Where the AS prices end: in the loaded window, else in the store (``store=False``: tables given)."""
+    if last is None and store is not False:
+        from gridminer import data
+
+        span = data.stored_span("ercot_as_prices", store)
+        last = None if span is None else span[1]
+        where = "the store's"
+    else:
+        where = "the given tables'" if store is False else "the store's"
+    if last is None:
+        return "no AS prices in the store" if store is not False else "no AS prices in the given tables"
+    return f"{where} last is {pd.Timestamp(last).tz_convert(inputs.ERCOT_TZ):%Y-%m-%d %H:%M %Z}"

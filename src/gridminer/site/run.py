@@ -51,6 +51,37 @@ def _required_columns(cfg: SiteConfig) -> dict:
     return cols
 
 
+def _stored_series(cfg: SiteConfig, name: str) -> str | None:
+    """The store series behind an input named as in :func:`study_table`'s ``series``."""
+    if name in cfg.products.allowed:
+        return "ercot_as_prices"
+    if name.startswith("energy price at") or name == "sell-back price":
+        return "ercot_dam_spp" if cfg.contract.index_market == "dam" else "ercot_rtm_spp"
+    if name.startswith("fee share"):
+        return "btc_miners_revenue"
+    return name if name in ("btc_price", "btc_difficulty") else None
+
+
+def _span_text(cfg: SiteConfig, name: str, v: dict, store) -> str:
+    """What follows an input's name in the no-data error: `` first .. last`` (Central time) near the
+    period, or, where it has none there, the store's own span of the series behind it (ERCOT series
+    in operating days, Bitcoin series in UTC days; ``store=False``: the tables were given, no store)."""
+    if v["first"] is not None:
+        a, b = (pd.Timestamp(v[k]).tz_convert(inputs.ERCOT_TZ).strftime("%Y-%m-%d %H:%M %Z") for k in ("first", "last"))
+        return f" {a} .. {b}"
+    series = _stored_series(cfg, name)
+    if store is False or series is None:
+        return ": none"
+    from gridminer import data
+
+    span = data.stored_span(series, store)
+    if span is None:
+        return f": none ({series} is not in the store)"
+    utc = series.startswith("btc_")
+    a, b = (t.tz_convert("UTC" if utc else inputs.ERCOT_TZ).strftime("%Y-%m-%d") for t in span)
+    return f": none (the store's {series} spans {'UTC days' if utc else 'operating days'} {a} .. {b})"
+
+
 def study_table(cfg: SiteConfig, start, end, store=None, frames=None) -> tuple[pd.DataFrame, dict]:
     """Hourly table of the operating days ``[start, end)`` clipped to the data, and what was clipped.
 
@@ -67,6 +98,7 @@ def study_table(cfg: SiteConfig, start, end, store=None, frames=None) -> tuple[p
     ValueError
         ``--start/--end: no data ...`` when no operating day of the period has every input.
     """
+    frames_from_store = frames is None
     frames = frames if frames is not None else inputs.load_frames(cfg, start, end, store)
     full = inputs.build_hourly(cfg, frames, start, end)
     h0 = full.attrs["history_start"]
@@ -84,8 +116,11 @@ def study_table(cfg: SiteConfig, start, end, store=None, frames=None) -> tuple[p
         s = full[col].dropna()
         series[name] = {"first": s.index[0].isoformat() if len(s) else None, "last": s.index[-1].isoformat() if len(s) else None}
     if len(good) == 0:
+        texts = {}  # inputs with the same story (e.g. every product of one series) in one clause
+        for k, v in series.items():
+            texts.setdefault(_span_text(cfg, k, v, store if frames_from_store else False), []).append(k)
         raise ValueError(f"--start/--end: no data for {d_req[0]} .. {d_req[1]} (operating days, Central time): "
-                         + "; ".join(f"{k} {v['first']} .. {v['last']}" for k, v in series.items()))
+                         + "; ".join(f"{', '.join(ks)}{t}" for t, ks in texts.items()))
     first, last = good.min(), good.max()
     inner = ok_day.loc[first:last]
     notes = []
