@@ -298,12 +298,14 @@ def test_bad_site_inputs_exit_2_naming_the_field(real_store, tmp_path, case):
         assert "None" not in msg
 
 
-def test_offer_far_after_the_data_names_where_the_prices_end(real_store, tmp_path):
-    r = CliRunner().invoke(app, ["site", "offer", EX, "--date", "2031-06-01", "--store", str(real_store)])
+@pytest.mark.parametrize("day", ["2031-06-01", "2012-06-01"])
+def test_offer_outside_the_data_names_where_the_prices_are(real_store, day):
+    r = CliRunner().invoke(app, ["site", "offer", EX, "--date", day, "--store", str(real_store)])
     assert r.exit_code == 2, r.output
     msg = " ".join(r.output.split())
-    assert "--date 2031-06-01: the offer's inputs are missing" in msg and "None" not in msg
-    assert re.search(r"the store's last is 20\d\d-\d\d-\d\d 23:00 C[SD]T", msg), msg
+    assert f"--date {day}: the offer's inputs are missing" in msg and "None" not in msg
+    assert "no AS price is known at the offer time" in msg
+    assert re.search(r"the store's ercot_as_prices span operating days 2019-01-01 \.\. 20\d\d-\d\d-\d\d\)", msg), msg
 
 
 def test_fixed_energy_per_btc_warning(real_store):
@@ -316,3 +318,16 @@ def test_fixed_energy_per_btc_warning(real_store):
     assert w is not None and "25%" in w and "--machine" in w
     # winter 2022/23, the paper's Table II conditions (D = 39.35 T, 6.25 BTC): 150 is close
     assert fixed_energy_warning(150.0, "2022-11-01", "2023-03-01", store=real_store) is None
+
+
+def test_index_contract_outside_the_data_is_a_no_data_error_not_an_unknown_point(real_store, tmp_path):
+    f = tmp_path / "site.toml"
+    f.write_text('[[machines]]\nname = "Antminer S19 XP"\nmw = 5\n[contract]\nkind = "index"\nsettlement_point = "HB_WEST"\n'
+                 '[response]\nagc_4s_following = true\n')
+    r = CliRunner().invoke(app, ["site", "backtest", str(f), "--start", "2012-01-01", "--end", "2012-02-01",
+                                 "--store", str(real_store), "--out", str(tmp_path / "out")])
+    assert r.exit_code == 2, r.output
+    msg = " ".join(r.output.split())
+    assert "--start/--end: no data for 2012-01-01 .. 2012-01-31" in msg and "is not in the store" not in msg, msg
+    assert re.search(r"energy price at HB_WEST: none \(the store's ercot_dam_spp spans operating days 2019-01-01 \.\. ", msg), msg
+    assert not (tmp_path / "out").exists()

@@ -321,7 +321,11 @@ def stored_span(series: str, store=None) -> tuple[pd.Timestamp, pd.Timestamp] | 
     The span is that of the imported files together; the overlap rule only chooses between rows
     for the same interval, so it does not change the span.
     """
-    rows = [r for r in Store(store).manifest()["imports"] if r.get("series") == series and r.get("first")]
+    _check_series(series)
+    st = Store(store)
+    if st.table_path(series) is None:
+        return None
+    rows = [r for r in st.manifest()["imports"] if r.get("series") == series and r.get("first") and r.get("last")]
     if not rows:
         return None
     return (min(pd.Timestamp(r["first"]) for r in rows), max(pd.Timestamp(r["last"]) for r in rows))

@@ -132,8 +132,8 @@ def load_frames(cfg: SiteConfig, start, end, store=None) -> dict:
         for s in ("ercot_dam_spp", "ercot_rtm_spp"):
             if s in frames:
                 points |= set(frames[s]["settlement_point"].astype(str).unique())
-        if sp not in points:
-            stored = _stored_points(store)
+        stored = _stored_points(store) if sp not in points else []
+        if sp not in points and sp not in stored:  # stored, but not near the period: the no-data error says so
             raise ValueError(f"contract.settlement_point: {sp!r} is not in the store (DAM/RT settlement points stored: "
                              f"{', '.join(stored) or 'none'})")
     return frames

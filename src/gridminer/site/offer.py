@@ -126,15 +126,16 @@ def offer(cfg: SiteConfig, date, store=None, frames=None, *, stale_days: int = 7
 
 
 def _last_prices(last, store) -> str:
-    """Where the AS prices end: in the loaded window, else in the store (``store=False``: tables given)."""
-    if last is None and store is not False:
-        from gridminer import data
+    """Where the AS prices known at the offer end, and the store's span of them (``store=False``:
+    tables given by the caller, no store)."""
+    known = ("no AS price is known at the offer time" if last is None else
+             f"the last known at the offer time is {pd.Timestamp(last).tz_convert(inputs.ERCOT_TZ):%Y-%m-%d %H:%M %Z}")
+    if store is False:
+        return known
+    from gridminer import data
 
-        span = data.stored_span("ercot_as_prices", store)
-        last = None if span is None else span[1]
-        where = "the store's"
-    else:
-        where = "the given tables'" if store is False else "the store's"
-    if last is None:
-        return "no AS prices in the store" if store is not False else "no AS prices in the given tables"
-    return f"{where} last is {pd.Timestamp(last).tz_convert(inputs.ERCOT_TZ):%Y-%m-%d %H:%M %Z}"
+    span = data.stored_span("ercot_as_prices", store)
+    if span is None:
+        return f"{known}; the store has no AS prices"
+    a, b = (t.tz_convert(inputs.ERCOT_TZ).strftime("%Y-%m-%d") for t in span)
+    return f"{known}; the store's ercot_as_prices span operating days {a} .. {b}"

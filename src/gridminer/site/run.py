@@ -51,15 +51,17 @@ def _required_columns(cfg: SiteConfig) -> dict:
     return cols
 
 
-def _stored_series(cfg: SiteConfig, name: str) -> str | None:
+def _stored_series(cfg: SiteConfig, name: str) -> tuple[str, ...]:
     """The store series behind an input named as in :func:`study_table`'s ``series``."""
     if name in cfg.products.allowed:
-        return "ercot_as_prices"
-    if name.startswith("energy price at") or name == "sell-back price":
-        return "ercot_dam_spp" if cfg.contract.index_market == "dam" else "ercot_rtm_spp"
+        return ("ercot_as_prices",)
+    if name.startswith("energy price at") and cfg.contract.index_market == "dam":
+        return ("ercot_dam_spp",)
+    if name.startswith("energy price at") or name == "sell-back price":  # real-time where it exists, else DAM
+        return ("ercot_dam_spp", "ercot_rtm_spp")
     if name.startswith("fee share"):
-        return "btc_miners_revenue"
-    return name if name in ("btc_price", "btc_difficulty") else None
+        return ("btc_miners_revenue",)
+    return (name,) if name in ("btc_price", "btc_difficulty") else ()
 
 
 def _span_text(cfg: SiteConfig, name: str, v: dict, store) -> str:
@@ -68,18 +70,21 @@ def _span_text(cfg: SiteConfig, name: str, v: dict, store) -> str:
     in operating days, Bitcoin series in UTC days; ``store=False``: the tables were given, no store)."""
     if v["first"] is not None:
         a, b = (pd.Timestamp(v[k]).tz_convert(inputs.ERCOT_TZ).strftime("%Y-%m-%d %H:%M %Z") for k in ("first", "last"))
-        return f" {a} .. {b}"
+        return f": {a} .. {b} (the period with its trailing history)"
     series = _stored_series(cfg, name)
-    if store is False or series is None:
+    if store is False or not series:
         return ": none"
     from gridminer import data
 
-    span = data.stored_span(series, store)
-    if span is None:
-        return f": none ({series} is not in the store)"
-    utc = series.startswith("btc_")
-    a, b = (t.tz_convert("UTC" if utc else inputs.ERCOT_TZ).strftime("%Y-%m-%d") for t in span)
-    return f": none (the store's {series} spans {'UTC days' if utc else 'operating days'} {a} .. {b})"
+    spans = [sp for sp in (data.stored_span(s, store) for s in series) if sp is not None]
+    label = " / ".join(series)
+    if not spans:
+        return f": none ({label} not in the store)"
+    utc = series[0].startswith("btc_")
+    a, b = (t.tz_convert("UTC" if utc else inputs.ERCOT_TZ).strftime("%Y-%m-%d")
+            for t in (min(s[0] for s in spans), max(s[1] for s in spans)))
+    whole = ", every product or point together" if series[0].startswith("ercot_") else ""
+    return f": none (the store's {label} spans {'UTC days' if utc else 'operating days'} {a} .. {b}{whole})"
 
 
 def study_table(cfg: SiteConfig, start, end, store=None, frames=None) -> tuple[pd.DataFrame, dict]:
