@@ -49,12 +49,16 @@ STRATEGY_LABELS = {
 }
 
 
+def binding_caps(cap_mw, capacity_mw) -> np.ndarray | None:
+    """``cap_mw`` [MW] if some product's cap is below the site's MW (so it can bind), else ``None``."""
+    return cap_mw if cap_mw is not None and np.any(np.asarray(cap_mw) < np.sum(capacity_mw)) else None
+
+
 def allocate(worth: np.ndarray, capacity_mw: np.ndarray, cap_mw: np.ndarray | None = None, tie_order=None) -> np.ndarray:
     """The exact hourly optimum c_kp [MW], shape of ``worth`` (H, K, P) (:func:`gridminer.products.optimal_allocation`)."""
     from gridminer import products
 
-    binding = cap_mw is not None and np.any(np.asarray(cap_mw) < np.sum(capacity_mw))
-    return products.optimal_allocation(worth, capacity_mw, cap_mw if binding else None, tie_order=tie_order).mw
+    return products.optimal_allocation(worth, capacity_mw, binding_caps(cap_mw, capacity_mw), tie_order=tie_order).mw
 
 
 def lower_tail_mean(samples: np.ndarray, alpha: float) -> np.ndarray:

@@ -33,6 +33,7 @@ import numpy as np
 import pandas as pd
 
 from gridminer.site.backtest import backtest, prepare
+from gridminer.site.engine import binding_caps
 from gridminer.site.schema import SiteConfig
 
 __all__ = ["draw_scenarios", "ensemble", "ensemble_batch", "run_scenario", "scenario_draw", "scenario_params", "table_days"]
@@ -224,12 +225,13 @@ def ensemble_batch(prepared, draws: dict) -> np.ndarray:
     if fac.shape[1] < int(day.max()) + 1:
         raise ValueError(f"draws: btc_factor_daily has {fac.shape[1]} days, the table {int(day.max()) + 1}")
     order_ok = not ((others and (j_up > min(others) or j_dn > min(others))) or (j_up >= 0 and j_dn >= 0 and j_dn < j_up))
-    if len(eps_o) > 1 or not order_ok or (p.cap_mw < p.capacity_mw.sum()).any():
+    cap = binding_caps(p.cap_mw, p.capacity_mw)
+    if len(eps_o) > 1 or not order_ok or cap is not None:
         eps = np.broadcast_to(np.asarray(p.eps, float), (n, len(prods))).copy()  # (S, P)
         for j, key in ((j_up, "eps_up"), (j_dn, "eps_dn")):
             if j >= 0:
                 eps[:, j] = draws[key]
-        return _capped_totals(p, pi, pi_k, rev, rev_k, lam, lam_k, day, day_k, fac * fee_adj[:, None], fee_adj, eps)
+        return _capped_totals(p, cap, pi, pi_k, rev, rev_k, lam, lam_k, day, day_k, fac * fee_adj[:, None], fee_adj, eps)
     # best known price among the other up products (earlier on ties; NaN never wins)
     if others:
         po = pi_k[:, others]
@@ -245,14 +247,14 @@ def ensemble_batch(prepared, draws: dict) -> np.ndarray:
     return out + float(p.block_usd.sum())
 
 
-def _capped_totals(p, pi, pi_k, rev, rev_k, lam, lam_k, day, day_k, fac_adj, fee_adj, eps, chunk: int = 16):
-    """:func:`ensemble_batch` by the exact hourly optimum with caps and per-product rates: ρ of
-    every hour, class and scenario (as the kernel: factor × fee adjustment × revenue − energy),
-    decided on the known inputs and settled on the realised ones, ``chunk`` scenarios at a time."""
+def _capped_totals(p, cap, pi, pi_k, rev, rev_k, lam, lam_k, day, day_k, fac_adj, fee_adj, eps, chunk: int = 16):
+    """:func:`ensemble_batch` by the exact hourly optimum with the caps ``cap`` (None: none can
+    bind) and per-product rates: ρ of every hour, class and scenario (as the kernel: factor × fee
+    adjustment × revenue − energy), decided on the known inputs and settled on the realised ones,
+    ``chunk`` scenarios at a time."""
     from gridminer.products import decide_and_settle
 
     n = fac_adj.shape[0]
-    cap = p.cap_mw if (p.cap_mw < p.capacity_mw.sum()).any() else None  # as the engine: caps only where they can bind
     out = np.empty(n)
     for s0 in range(0, n, chunk):
         sl = slice(s0, min(n, s0 + chunk))

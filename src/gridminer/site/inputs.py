@@ -139,6 +139,20 @@ def load_frames(cfg: SiteConfig, start, end, store=None) -> dict:
     return frames
 
 
+def stored_days(series, store) -> str | None:
+    """The store's span of one or several series together, as ``operating days A .. B`` (ERCOT
+    series) or ``UTC days A .. B`` (Bitcoin series), from the manifest; ``None`` if none is stored."""
+    from gridminer import data
+
+    spans = [sp for sp in (data.stored_span(s, store) for s in series) if sp is not None]
+    if not spans:
+        return None
+    utc = series[0].startswith("btc_")
+    a, b = (t.tz_convert("UTC" if utc else ERCOT_TZ).strftime("%Y-%m-%d")
+            for t in (min(s[0] for s in spans), max(s[1] for s in spans)))
+    return f"{'UTC days' if utc else 'operating days'} {a} .. {b}"
+
+
 def _stored_points(store) -> list[str]:
     from gridminer import data
 

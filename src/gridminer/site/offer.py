@@ -132,10 +132,5 @@ def _last_prices(last, store) -> str:
              f"the last known at the offer time is {pd.Timestamp(last).tz_convert(inputs.ERCOT_TZ):%Y-%m-%d %H:%M %Z}")
     if store is False:
         return known
-    from gridminer import data
-
-    span = data.stored_span("ercot_as_prices", store)
-    if span is None:
-        return f"{known}; the store has no AS prices"
-    a, b = (t.tz_convert(inputs.ERCOT_TZ).strftime("%Y-%m-%d") for t in span)
-    return f"{known}; the store's ercot_as_prices span operating days {a} .. {b}"
+    days = inputs.stored_days(("ercot_as_prices",), store)
+    return f"{known}; the store has no AS prices" if days is None else f"{known}; the store's ercot_as_prices span {days}"

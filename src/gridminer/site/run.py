@@ -74,17 +74,12 @@ def _span_text(cfg: SiteConfig, name: str, v: dict, store) -> str:
     series = _stored_series(cfg, name)
     if store is False or not series:
         return ": none"
-    from gridminer import data
-
-    spans = [sp for sp in (data.stored_span(s, store) for s in series) if sp is not None]
     label = " / ".join(series)
-    if not spans:
+    days = inputs.stored_days(series, store)
+    if days is None:
         return f": none ({label} not in the store)"
-    utc = series[0].startswith("btc_")
-    a, b = (t.tz_convert("UTC" if utc else inputs.ERCOT_TZ).strftime("%Y-%m-%d")
-            for t in (min(s[0] for s in spans), max(s[1] for s in spans)))
     whole = ", every product or point together" if series[0].startswith("ercot_") else ""
-    return f": none (the store's {label} spans {'UTC days' if utc else 'operating days'} {a} .. {b}{whole})"
+    return f": none (the store's {label} spans {days}{whole})"
 
 
 def study_table(cfg: SiteConfig, start, end, store=None, frames=None) -> tuple[pd.DataFrame, dict]:

@@ -173,6 +173,28 @@ def _product(p) -> str:
     return q
 
 
+def _by_product(v: dict, check) -> dict:
+    """``{product: float}`` with each key through :func:`_product` and each value through
+    ``check(product, value)``, which raises on a bad value."""
+    out = {}
+    for p, x in v.items():
+        q = _product(p)
+        check(q, x)
+        out[q] = float(x)
+    return out
+
+
+def _check_rate(q: str, e) -> None:
+    lo, hi, kind = (0, 1, "") if q == "REGDN" else (-1, 0, " of an up product")
+    if not lo <= e <= hi:
+        raise ValueError(f"{q}: deployment rate{kind} must be in [{lo}, {hi}], got {e}")
+
+
+def _check_cap(q: str, m) -> None:
+    if not m >= 0:
+        raise ValueError(f"{q}: must be >= 0 MW, got {m}")
+
+
 class ProductTerms(Config):
     """Which products the site offers, deployment assumptions and optional offer caps."""
 
@@ -188,23 +210,12 @@ class ProductTerms(Config):
     @field_validator("deployment")
     @classmethod
     def _dep(cls, v):
-        def rate(q, e):
-            lo, hi, kind = (0, 1, "") if q == "REGDN" else (-1, 0, " of an up product")
-            if not lo <= e <= hi:
-                raise ValueError(f"{q}: deployment rate{kind} must be in [{lo}, {hi}], got {e}")
-            return float(e)
-
-        return {q: rate(q, e) for q, e in ((_product(p), e) for p, e in v.items())}
+        return _by_product(v, _check_rate)
 
     @field_validator("max_mw")
     @classmethod
     def _cap(cls, v):
-        def cap(q, m):
-            if not m >= 0:
-                raise ValueError(f"{q}: must be >= 0 MW, got {m}")
-            return float(m)
-
-        return {q: cap(q, m) for q, m in ((_product(p), m) for p, m in v.items())}
+        return _by_product(v, _check_cap)
 
     def rate(self, product: str) -> float:
         """Flat deployment rate of ``product`` [-] (the default when not set)."""
